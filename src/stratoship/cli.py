@@ -1,0 +1,179 @@
+"""The ``stratoship`` command line.
+
+Every bad input (an unknown key, a wrong type, a bad value, a missing file, ...) exits with
+status 2 and one line on stderr naming the field and the value; no traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import click
+import typer
+
+from stratoship.control import CONTROLLERS
+from stratoship.scenario import PRESET_NAMES, Scenario, ScenarioError, scenario_preset
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="stratoship",
+    help="Positioning control of stratospheric airships (Yang 2019 and beyond).",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+scenario_app = typer.Typer(help="Scenario presets and files.", no_args_is_help=True)
+app.add_typer(scenario_app, name="scenario")
+
+
+class InputError(Exception):
+    """Bad user input: reported as one line, exit status 2."""
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """A preset name or a path to a ``.toml`` scenario file."""
+    if name_or_path.endswith(".toml") or Path(name_or_path).is_file():
+        return Scenario.from_file(name_or_path)
+    return scenario_preset(name_or_path)
+
+
+def _check_controller(name: str | None) -> str | None:
+    if name is not None and name not in CONTROLLERS:
+        raise InputError(f"--controller must be one of {sorted(CONTROLLERS)}, got {name!r}")
+    return name
+
+
+ScenarioOpt = Annotated[
+    str,
+    typer.Option("--scenario", help=f"Preset ({', '.join(PRESET_NAMES)}) or a .toml file."),
+]
+OutOpt = Annotated[Path, typer.Option("--out", help="Output directory.")]
+
+
+@app.command()
+def simulate(
+    scenario: ScenarioOpt = "yang2019",
+    controller: Annotated[
+        str | None,
+        typer.Option("--controller", help="smc | ntsmc | fls-ftsmc | none (default: scenario's)."),
+    ] = None,
+    runs: Annotated[int, typer.Option("--runs", help="Number of runs (>= 1).")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the draws (>= 0).")] = 0,
+    nominal: Annotated[
+        bool, typer.Option("--nominal", help="Turn the parameter uncertainty off.")
+    ] = False,
+    out: OutOpt = Path("out"),
+) -> None:
+    """Simulate a scenario; write trajectory.csv and metrics.json (run 0), runs.csv (N > 1)."""
+    if runs < 1:
+        raise InputError(f"--runs must be >= 1, got {runs}")
+    if seed < 0:
+        raise InputError(f"--seed must be >= 0, got {seed}")
+    _check_controller(controller)
+    sc = load_scenario(scenario)
+    _prepare_out(out)
+
+    from stratoship.engine import MetricsOnly
+    from stratoship.simulate import simulate as run
+
+    first = run(sc, controller=controller, runs=1, seed=seed, nominal=nominal)
+    result = first[0]
+    result.to_dataframe().to_csv(out / "trajectory.csv", index=False, float_format="%.17g")
+    record = result.metrics_record()
+    (out / "metrics.json").write_text(
+        json.dumps({k: _finite_or_none(v) for k, v in record.items()}, indent=2) + "\n"
+    )
+    if runs > 1:
+        batch = run(sc, controller=controller, runs=runs, seed=seed, nominal=nominal,
+                    save=MetricsOnly())  # fmt: skip
+        batch.to_dataframe().to_csv(out / "runs.csv", index=False, float_format="%.17g")
+    status = result.status.name.lower()
+    typer.echo(
+        f"{result.controller} on {sc.name}: run 0 {status}, settling time "
+        f"{result.metrics['settling_time']:.2f} s, final position error "
+        f"{result.metrics['final_position_error']:.3g} m -> {out}"
+    )
+
+
+@scenario_app.command("show")
+def scenario_show(name: Annotated[str, typer.Argument(help="Preset name or .toml file.")]) -> None:
+    """Print a scenario as TOML (``--scenario FILE.toml`` takes it back unchanged)."""
+    typer.echo(load_scenario(name).to_toml(), nl=False)
+
+
+@scenario_app.command("list")
+def scenario_list() -> None:
+    """List the scenario presets."""
+    for name in PRESET_NAMES:
+        typer.echo(f"{name}: {scenario_preset(name).description}")
+
+
+@app.command()
+def reproduce(
+    out: OutOpt = Path("results/yang2019"),
+    scenario: ScenarioOpt = "yang2019",
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the draws (>= 0).")] = 0,
+    runs: Annotated[
+        int, typer.Option("--runs", help="Monte Carlo runs per law for the robustness table.")
+    ] = 200,
+) -> None:
+    """Reproduce the paper's Section 4: figures, comparison table and report in OUT."""
+    if runs < 1:
+        raise InputError(f"--runs must be >= 1, got {runs}")
+    if seed < 0:
+        raise InputError(f"--seed must be >= 0, got {seed}")
+    sc = load_scenario(scenario)
+    _prepare_out(out)
+    from stratoship.study.yang2019 import reproduce as run_study
+
+    written = run_study(sc, out=out, seed=seed, runs=runs)
+    for path in written:
+        typer.echo(str(path))
+
+
+def _prepare_out(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create directory {str(out)!r}: {exc.strerror}") from None
+    probe = out / ".stratoship-write-test"
+    try:
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"--out: directory {str(out)!r} is not writable: {exc.strerror}") from None
+
+
+def _finite_or_none(value: object) -> object:
+    if isinstance(value, float) and value != value or value in (float("inf"), float("-inf")):
+        return None
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    try:
+        app(args=argv, standalone_mode=False, prog_name="stratoship")
+    except click.exceptions.NoArgsIsHelpError:
+        return 0
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code)
+    except click.exceptions.Abort:
+        typer.echo("stratoship: aborted", err=True)
+        return 1
+    except click.UsageError as exc:
+        typer.echo(f"stratoship: error: {exc.format_message()}".replace("\n", " "), err=True)
+        return 2
+    except (InputError, ScenarioError) as exc:
+        typer.echo(f"stratoship: error: {exc}".replace("\n", " "), err=True)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

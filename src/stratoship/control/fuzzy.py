@@ -1,0 +1,287 @@
+"""The fuzzy-logic approximator (29)-(32) and its adaptive law (33).
+
+``f_hat(x) = Theta^T xi(x)`` with ``m`` rules, Gaussian memberships
+``mu_jl(x_j) = exp(-((x_j - c_jl) / b_jl)^2)`` and the normalised basis
+``xi_l = prod_j mu_jl / sum_l prod_j mu_jl``. A product of 15 Gaussians underflows to
+``0 / 0`` far from every centre, so the basis is computed as the softmax of the summed
+negative squared distances (identical in exact arithmetic, never 0/0, always sums to 1).
+
+The paper gives no rule count, centres or widths (spec decision, docs/model.md): inputs are
+normalised by fixed scales, the centres are a scrambled Halton set in [-1, 1]^n (seeded,
+so deterministic) and all widths are equal.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from stratoship.control.base import N_FLS_INPUTS
+
+__all__ = [
+    "DEFAULT_INPUT_SCALE",
+    "FuzzyApproximator",
+    "adapt",
+    "fls_basis",
+    "fls_output",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Scales of the paper's input x = [e, e_dot, eta, eta_dot, eta_ddot] (m, m/s, m/s^2; rad,
+#: rad/s, rad/s^2): the size of each signal in the yang2019 manoeuvre.
+DEFAULT_INPUT_SCALE: Final[tuple[float, ...]] = (
+    2000.0, 2000.0, math.pi,
+    100.0, 100.0, 1.0,
+    2000.0, 2000.0, math.pi,
+    100.0, 100.0, 1.0,
+    10.0, 10.0, 1.0,
+)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True, init=False)
+class FuzzyApproximator:
+    """Gaussian-rule fuzzy approximator with the adaptive law (33).
+
+    Parameters
+    ----------
+    n_rules : int
+        Number of rules m (>= 1).
+    width : float
+        Common membership width b in normalised input units (> 0).
+    input_scale : sequence of float
+        Scale of each input (> 0); the rules see ``x_j / input_scale_j``. Its length is the
+        number of inputs (15 for the paper's x).
+    gamma_W : float
+        Adaptation gain, ``Gamma_W = gamma_W I_m`` (> 0).
+    beta_W : float
+        Leakage (sigma-modification) gain of (33) (> 0).
+    seed : int
+        Seed of the scrambled Halton centres (>= 0).
+    """
+
+    n_rules: int
+    width: float
+    input_scale: tuple[float, ...]
+    gamma_W: float
+    beta_W: float
+    seed: int
+
+    def __init__(
+        self,
+        *,
+        n_rules: int = 16,
+        width: float = 1.0,
+        input_scale: Sequence[float] = DEFAULT_INPUT_SCALE,
+        gamma_W: float = 2.0,
+        beta_W: float = 0.01,
+        seed: int = 0,
+    ) -> None:
+        if isinstance(n_rules, bool) or not isinstance(n_rules, int) or n_rules < 1:
+            raise ValueError(f"controller.fls.n_rules must be an integer >= 1, got {n_rules!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"controller.fls.seed must be an integer >= 0, got {seed!r}")
+        scales = tuple(float(v) for v in input_scale)
+        if not scales or not all(math.isfinite(v) and v > 0.0 for v in scales):
+            raise ValueError(
+                f"controller.fls.input_scale must be positive finite numbers, got {list(scales)}"
+            )
+        for field, value in (("width", width), ("gamma_W", gamma_W), ("beta_W", beta_W)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"controller.fls.{field} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"controller.fls.{field} must be finite and > 0, got {value!r}")
+        object.__setattr__(self, "n_rules", n_rules)
+        object.__setattr__(self, "width", float(width))
+        object.__setattr__(self, "input_scale", scales)
+        object.__setattr__(self, "gamma_W", float(gamma_W))
+        object.__setattr__(self, "beta_W", float(beta_W))
+        object.__setattr__(self, "seed", seed)
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs of the approximator."""
+        return len(self.input_scale)
+
+    def centres(self) -> FloatArray:
+        """Rule centres, shape (n_rules, n_inputs), normalised units in [-1, 1]."""
+        from scipy.stats import qmc
+
+        sampler = qmc.Halton(d=self.n_inputs, scramble=True, seed=self.seed)
+        return np.asarray(2.0 * sampler.random(self.n_rules) - 1.0, dtype=np.float64)
+
+    def inv_width(self) -> FloatArray:
+        """Reciprocal widths ``1 / b_jl``, shape (n_rules, n_inputs)."""
+        return np.full((self.n_rules, self.n_inputs), 1.0 / self.width)
+
+    def in_scale(self) -> FloatArray:
+        """Reciprocal input scales, shape (n_inputs,)."""
+        return 1.0 / np.asarray(self.input_scale, dtype=np.float64)
+
+    def basis(self, x: npt.ArrayLike) -> FloatArray:
+        """The basis xi(x) of (30) for a batch of inputs.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_samples, n_inputs) or (n_inputs,)
+            Inputs in physical units.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_samples, n_rules) or (n_rules,)
+            Non-negative, each row sums to 1.
+        """
+        arr = np.asarray(x, dtype=np.float64)
+        single = arr.ndim == 1
+        arr = np.atleast_2d(arr)
+        if arr.shape[1] != self.n_inputs:
+            raise ValueError(f"x must have {self.n_inputs} columns, got shape {arr.shape}")
+        z = arr * self.in_scale()
+        d = (((z[:, None, :] - self.centres()[None, :, :]) * self.inv_width()) ** 2).sum(axis=2)
+        logits = -d
+        logits -= logits.max(axis=1, keepdims=True)
+        w = np.exp(logits)
+        xi = w / w.sum(axis=1, keepdims=True)
+        return xi[0] if single else xi
+
+    def fit(self, x: npt.ArrayLike, y: npt.ArrayLike, *, ridge: float = 1e-9) -> FloatArray:
+        """Least-squares weights Theta* of (31) for samples of a target function (offline).
+
+        Parameters
+        ----------
+        x : array_like, shape (n_samples, n_inputs)
+        y : array_like, shape (n_samples, n_outputs)
+        ridge : float
+            Tikhonov regularisation, relative to the largest singular value squared.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_rules, n_outputs)
+        """
+        xi = self.basis(x)
+        target = np.asarray(y, dtype=np.float64)
+        if target.ndim == 1:
+            target = target[:, None]
+        gram = xi.T @ xi
+        reg = ridge * np.linalg.norm(gram, 2)
+        return np.asarray(
+            np.linalg.solve(gram + reg * np.eye(self.n_rules), xi.T @ target), dtype=np.float64
+        )
+
+    def gains_dict(self) -> dict[str, object]:
+        return {
+            "n_rules": self.n_rules,
+            "width": self.width,
+            "input_scale": list(self.input_scale),
+            "gamma_W": self.gamma_W,
+            "beta_W": self.beta_W,
+            "seed": self.seed,
+        }
+
+
+def _check_inputs(n: int) -> None:
+    if n != N_FLS_INPUTS:
+        raise ValueError(
+            f"controller.fls.input_scale must have {N_FLS_INPUTS} values "
+            f"(x = [e, e_dot, eta, eta_dot, eta_ddot]) in closed loop, got {n}"
+        )
+
+
+@njit(cache=True, inline="always")
+def fls_basis(
+    z: FloatArray, centres_T: FloatArray, inv_width_T: FloatArray, d: FloatArray, xi: FloatArray
+) -> None:
+    """Softmax form of the fuzzy basis xi(x) of (30), written into ``xi``.
+
+    ``xi_l = exp(-d_l) / sum_k exp(-d_k)``, ``d_l = sum_j ((z_j - c_jl) / b_jl)^2``, shifted
+    by ``min_l d_l`` so the largest term is exp(0) = 1: never 0/0, sums to 1.
+
+    Parameters
+    ----------
+    z : numpy.ndarray, shape (n_inputs,)
+        Normalised input.
+    centres_T, inv_width_T : numpy.ndarray, shape (n_inputs, n_rules)
+        Rule centres and reciprocal widths, rules contiguous (the loop over rules
+        vectorises).
+    d : numpy.ndarray, shape (n_rules,)
+        Scratch space for the distances.
+    xi : numpy.ndarray, shape (n_rules,)
+        Output: the basis, non-negative, summing to 1.
+    """
+    n, m = centres_T.shape
+    for ell in range(m):
+        d[ell] = 0.0
+    for j in range(n):
+        zj = z[j]
+        c_j = centres_T[j]
+        w_j = inv_width_T[j]
+        for ell in range(m):
+            t = (zj - c_j[ell]) * w_j[ell]
+            d[ell] += t * t
+    d_min = np.inf
+    for ell in range(m):
+        d_min = min(d_min, d[ell])
+    total = 0.0
+    for ell in range(m):
+        w = math.exp(d_min - d[ell])
+        xi[ell] = w
+        total += w
+    inv_total = 1.0 / total
+    for ell in range(m):
+        xi[ell] *= inv_total
+
+
+@njit(cache=True, inline="always")
+def fls_output(theta_T: FloatArray, xi: FloatArray) -> tuple[float, float, float]:
+    """``f_hat = Theta^T xi`` of (30); ``theta_T`` is Theta transposed, shape (3, n_rules)."""
+    f0 = 0.0
+    f1 = 0.0
+    f2 = 0.0
+    for ell in range(xi.shape[0]):
+        f0 += theta_T[0, ell] * xi[ell]
+        f1 += theta_T[1, ell] * xi[ell]
+        f2 += theta_T[2, ell] * xi[ell]
+    return f0, f1, f2
+
+
+@njit(cache=True, inline="always")
+def adapt(
+    theta_T: FloatArray,
+    xi: FloatArray,
+    s0: float,
+    s1: float,
+    s2: float,
+    gamma_W: float,
+    beta_W: float,
+    dt: float,
+) -> None:
+    """One explicit-Euler step of the adaptive law (33), in place.
+
+    ``Theta_dot = Gamma_W xi s^T - beta_W ||s|| Gamma_W Theta``, ``Gamma_W = gamma_W I``.
+
+    Parameters
+    ----------
+    theta_T : numpy.ndarray, shape (3, n_rules)
+        Theta transposed, updated in place.
+    xi : numpy.ndarray, shape (n_rules,)
+        Basis at the current sample.
+    s0, s1, s2 : float
+        Sliding variable.
+    gamma_W, beta_W : float
+        Adaptation and leakage gains.
+    dt : float
+        Controller sample time, s.
+    """
+    g = gamma_W * dt
+    keep = 1.0 - g * beta_W * math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    for ell in range(xi.shape[0]):
+        gx = g * xi[ell]
+        theta_T[0, ell] = keep * theta_T[0, ell] + gx * s0
+        theta_T[1, ell] = keep * theta_T[1, ell] + gx * s1
+        theta_T[2, ell] = keep * theta_T[2, ell] + gx * s2

@@ -1,0 +1,524 @@
+"""Scenarios: a frozen description of one study, named presets, and a TOML round trip.
+
+A :class:`Scenario` says which airship (parameter preset, overrides, uncertainty, altitude,
+aerodynamics), which manoeuvre (initial state, target, horizon, step), which disturbance,
+actuator limits and metric tolerances, and the gains of every control law; ``controller``
+names the law run by default. ``Scenario.to_toml()`` writes it and ``Scenario.from_toml``
+reads it back unchanged. Files are validated at the boundary by pydantic models that
+forbid unknown keys; every error names the field and the value.
+
+Presets
+-------
+``yang2019``
+    The paper's Section 4 as written: Table 1 as printed, +-15 % uniform uncertainty on
+    every parameter, the lateral disturbance ``0.2 cos(pi t / 100) N``, eta0, nu0, eta_d,
+    300 s, the paper's gains, and the project's choices where the paper gives none
+    (docs/reproduction.md).
+``yang2019-plausible``
+    The same with the physically plausible yaw inertia (``plant.preset = "plausible"``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
+
+from stratoship.atmosphere import density
+from stratoship.control import CONTROLLERS, FLSFTSMC, NTSMC, SMC, Controller, FuzzyApproximator
+from stratoship.control.base import NoControl
+from stratoship.disturbances import Disturbance, DisturbanceTerm, yang2019_disturbance
+from stratoship.engine import Limits, Tolerances
+from stratoship.model.aero import AeroModel, DefaultAero, NoAero
+from stratoship.params import PARAM_NAMES, AirshipParams, preset
+
+__all__ = ["PRESET_NAMES", "Scenario", "ScenarioError", "scenario_preset"]
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value is invalid; the message names the field and the value."""
+
+
+# ----------------------------------------------------------------- file schema (pydantic)
+
+Num = Annotated[float, Strict()]
+Int = Annotated[int, Strict()]
+Vec3 = Annotated[list[Num], Field(min_length=3, max_length=3)]
+Vec2 = Annotated[list[Num], Field(min_length=2, max_length=2)]
+Gain = Num | Vec3
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class _Plant(_Section):
+    preset: str = "table1"
+    uncertainty: Num = 0.15
+    altitude: Num = 20000.0
+    m: Num | None = None
+    m_u: Num | None = None
+    m_v: Num | None = None
+    I_z: Num | None = None
+    I_r: Num | None = None
+    x_G: Num | None = None
+    y_G: Num | None = None
+    z_G: Num | None = None
+    K: Num | None = None
+
+
+class _Aero(_Section):
+    model: Literal["default", "none"] = "default"
+    C_D0: Num = 0.035
+    C_Y_fin: Num = -0.12
+    C_Y_cross: Num = -0.8
+    C_n_fin: Num = 0.13
+
+
+class _Pose(_Section):
+    eta: Vec3
+
+
+class _Initial(_Section):
+    eta: Vec3
+    nu: Vec3
+
+
+class _Simulation(_Section):
+    duration: Num = 300.0
+    dt: Num = 0.01
+    substeps: Int = 1
+    max_speed: Num = 1000.0
+    max_yaw_rate: Num = 10.0
+
+
+class _SMC(_Section):
+    alpha: Gain = 0.05
+    rho: Gain = Field(default_factory=lambda: [1.5, 3.0, 12.0])
+    gamma: Gain = Field(default_factory=lambda: [15.0, 15.0, 15.0])
+    boundary_layer: Gain = 0.0
+
+
+class _NTSMC(_Section):
+    lam: Gain = Field(default_factory=lambda: [2.0, 4.0, 2.0])
+    kappa: Gain = Field(default_factory=lambda: [5.0, 5.0, 5.0])
+    p: Int = 5
+    q: Int = 3
+    boundary_layer: Gain = 0.0
+
+
+class _FLS(_Section):
+    n_rules: Int = 16
+    width: Num = 1.0
+    input_scale: list[Num] | None = None
+    gamma_W: Num = 2.0
+    beta_W: Num = 0.01
+    seed: Int = 0
+
+
+class _FLSFTSMC(_NTSMC):
+    inertia: Literal["nominal", "identity"] = "nominal"
+    fls: _FLS = Field(default_factory=_FLS)
+
+
+class _Controller(_Section):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    name: str = "fls-ftsmc"
+    smc: _SMC = Field(default_factory=_SMC)
+    ntsmc: _NTSMC = Field(default_factory=_NTSMC)
+    fls_ftsmc: _FLSFTSMC = Field(default_factory=_FLSFTSMC, alias="fls-ftsmc")
+
+
+class _Term(_Section):
+    axis: Literal["u", "v", "r"]
+    amplitude: Num
+    omega: Num = 0.0
+    phase: Num = 0.0
+
+
+class _Disturbance(_Section):
+    scale: Num = 1.0
+    terms: list[_Term] = Field(default_factory=list)
+
+
+class _Actuators(_Section):
+    tau_max: Vec3 = Field(default_factory=lambda: [math.inf] * 3)
+
+
+class _Metrics(_Section):
+    position_tol: Num = 1.0
+    yaw_tol: Num = 0.01
+
+
+class _Wind(_Section):
+    velocity: Vec2 = Field(default_factory=lambda: [0.0, 0.0])
+
+
+class _ScenarioFile(_Section):
+    name: str
+    description: str = ""
+    plant: _Plant = Field(default_factory=_Plant)
+    aerodynamics: _Aero = Field(default_factory=_Aero)
+    initial: _Initial
+    target: _Pose
+    simulation: _Simulation = Field(default_factory=_Simulation)
+    controller: _Controller = Field(default_factory=_Controller)
+    disturbance: _Disturbance = Field(default_factory=_Disturbance)
+    actuators: _Actuators = Field(default_factory=_Actuators)
+    metrics: _Metrics = Field(default_factory=_Metrics)
+    wind: _Wind = Field(default_factory=_Wind)
+
+
+def _validation_message(err: ValidationError) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(part) for part in first["loc"]).replace("fls_ftsmc", "fls-ftsmc")
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        return f"unknown key {loc!r} (value {first.get('input')!r})"
+    if first["type"] == "missing":
+        return f"missing key {loc!r}"
+    return f"{loc}: {msg}, got {first.get('input')!r}"
+
+
+# ----------------------------------------------------------------- the scenario
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A frozen, validated description of a simulation study.
+
+    Parameters
+    ----------
+    name : str
+        Scenario name (a preset name or a file's ``name``).
+    eta0 : tuple of 3 floats
+        Initial pose [x (m), y (m), psi (rad)].
+    nu0 : tuple of 3 floats
+        Initial body velocity [u (m/s), v (m/s), r (rad/s)].
+    eta_d : tuple of 3 floats
+        Target pose.
+    description : str
+    plant_preset : {"table1", "plausible"}
+        Parameter preset of :mod:`stratoship.params`.
+    overrides : tuple of (str, float)
+        Parameters replacing the preset's values.
+    uncertainty : float
+        Half-width of the uniform relative error on every parameter, in [0, 1).
+    altitude : float
+        Geometric altitude, m (sets the air density, US 1976).
+    aero : AeroModel
+    duration, dt : float
+        Horizon and controller/plant step, s.
+    substeps : int
+        RK4 steps per controller sample.
+    limits : Limits
+    tolerances : Tolerances
+    controller : str
+        Law run by default: a key of :data:`stratoship.control.CONTROLLERS`.
+    laws : dict of str to Controller
+        The gains of every law.
+    disturbance : Disturbance
+    wind : tuple of 2 floats
+        Constant earth-frame wind, m/s.
+    """
+
+    name: str
+    eta0: tuple[float, float, float]
+    nu0: tuple[float, float, float]
+    eta_d: tuple[float, float, float]
+    description: str = ""
+    plant_preset: str = "table1"
+    overrides: tuple[tuple[str, float], ...] = ()
+    uncertainty: float = 0.15
+    altitude: float = 20000.0
+    aero: AeroModel = field(default_factory=DefaultAero)
+    duration: float = 300.0
+    dt: float = 0.01
+    substeps: int = 1
+    limits: Limits = field(default_factory=Limits)
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    controller: str = "fls-ftsmc"
+    laws: dict[str, Controller] = field(default_factory=dict)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    wind: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for fname in ("eta0", "nu0", "eta_d"):
+            values = getattr(self, fname)
+            label = {"eta0": "initial.eta", "nu0": "initial.nu", "eta_d": "target.eta"}[fname]
+            if len(values) != 3:
+                raise ScenarioError(f"{label} must have 3 values, got {list(values)}")
+            if not all(math.isfinite(float(v)) for v in values):
+                raise ScenarioError(f"{label} must be finite, got {list(values)}")
+            object.__setattr__(self, fname, tuple(float(v) for v in values))
+        if not (0.0 <= self.uncertainty < 1.0):
+            raise ScenarioError(f"plant.uncertainty must be in [0, 1), got {self.uncertainty!r}")
+        if not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise ScenarioError(f"simulation.dt must be finite and > 0, got {self.dt!r}")
+        if not (math.isfinite(self.duration) and self.duration > 0.0):
+            raise ScenarioError(
+                f"simulation.duration must be finite and > 0, got {self.duration!r}"
+            )
+        n_steps = round(self.duration / self.dt)
+        if n_steps < 1 or not math.isclose(n_steps * self.dt, self.duration, rel_tol=1e-9):
+            raise ScenarioError(
+                f"simulation.duration must be a whole number of steps of dt={self.dt!r}, "
+                f"got {self.duration!r}"
+            )
+        if self.substeps < 1:
+            raise ScenarioError(f"simulation.substeps must be >= 1, got {self.substeps!r}")
+        if self.controller not in CONTROLLERS:
+            raise ScenarioError(
+                f"controller.name must be one of {sorted(CONTROLLERS)}, got {self.controller!r}"
+            )
+        laws = {name: cls() for name, cls in CONTROLLERS.items()}
+        laws.update(self.laws)
+        object.__setattr__(self, "laws", laws)
+        try:
+            self.params  # noqa: B018  (validates preset and overrides)
+            self.rho  # noqa: B018
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+
+    # -- derived values
+
+    @property
+    def params(self) -> AirshipParams:
+        """The nominal airship: the preset with the overrides applied."""
+        base = preset(self.plant_preset)
+        if not self.overrides:
+            return base
+        try:
+            return base.replace(**dict(self.overrides))
+        except ValueError as exc:
+            raise ScenarioError(str(exc).replace("AirshipParams.", "plant.")) from None
+
+    @property
+    def rho(self) -> float:
+        """Air density at the scenario altitude, kg/m^3 (US 1976)."""
+        try:
+            return density(self.altitude)
+        except ValueError as exc:
+            raise ScenarioError(f"plant.altitude: {exc}") from None
+
+    @property
+    def n_steps(self) -> int:
+        """Number of plant steps (controller samples minus one)."""
+        return round(self.duration / self.dt)
+
+    def law(self, name: str | None = None) -> Controller:
+        """The control law ``name`` (default: the scenario's) with the scenario's gains."""
+        key = self.controller if name is None else name
+        try:
+            return self.laws[key]
+        except KeyError:
+            raise ScenarioError(
+                f"controller must be one of {sorted(CONTROLLERS)}, got {key!r}"
+            ) from None
+
+    def with_changes(self, **changes: Any) -> Scenario:
+        """A validated copy with some fields replaced."""
+        return replace(self, **changes)
+
+    # -- TOML
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as the nested dictionary of its TOML file."""
+        plant: dict[str, Any] = {
+            "preset": self.plant_preset,
+            "uncertainty": self.uncertainty,
+            "altitude": self.altitude,
+        }
+        plant.update(dict(self.overrides))
+        aero: dict[str, Any] = {"model": self.aero.name}
+        if isinstance(self.aero, DefaultAero):
+            aero.update(C_D0=self.aero.C_D0, C_Y_fin=self.aero.C_Y_fin,
+                        C_Y_cross=self.aero.C_Y_cross, C_n_fin=self.aero.C_n_fin)  # fmt: skip
+        controller: dict[str, Any] = {"name": self.controller}
+        for name in ("smc", "ntsmc", "fls-ftsmc"):
+            controller[name] = self.laws[name].gains_dict()
+        return {
+            "name": self.name,
+            "description": self.description,
+            "plant": plant,
+            "aerodynamics": aero,
+            "initial": {"eta": list(self.eta0), "nu": list(self.nu0)},
+            "target": {"eta": list(self.eta_d)},
+            "simulation": {
+                "duration": self.duration,
+                "dt": self.dt,
+                "substeps": self.substeps,
+                "max_speed": self.limits.max_speed,
+                "max_yaw_rate": self.limits.max_yaw_rate,
+            },
+            "controller": controller,
+            "disturbance": {
+                "scale": self.disturbance.scale,
+                "terms": [
+                    {"axis": t.axis, "amplitude": t.amplitude, "omega": t.omega, "phase": t.phase}
+                    for t in self.disturbance.terms
+                ],
+            },
+            "actuators": {"tau_max": list(self.limits.tau_max)},
+            "metrics": {"position_tol": self.tolerances.position, "yaw_tol": self.tolerances.yaw},
+            "wind": {"velocity": list(self.wind)},
+        }
+
+    def to_toml(self) -> str:
+        """The scenario as TOML text that :meth:`from_toml` reads back unchanged."""
+        return tomli_w.dumps(self.to_dict())
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        """Build and validate a scenario from the nested dictionary of a TOML file.
+
+        Raises
+        ------
+        ScenarioError
+            Naming the field and the value.
+        """
+        try:
+            f = _ScenarioFile.model_validate(data)
+        except ValidationError as exc:
+            raise ScenarioError(_validation_message(exc)) from None
+        try:
+            return cls._from_file_model(f)
+        except ScenarioError:
+            raise
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(str(exc)) from None
+
+    @classmethod
+    def _from_file_model(cls, f: _ScenarioFile) -> Scenario:
+        overrides = tuple(
+            (name, float(value))
+            for name in PARAM_NAMES
+            if (value := getattr(f.plant, name)) is not None
+        )
+        aero: AeroModel
+        if f.aerodynamics.model == "none":
+            aero = NoAero()
+        else:
+            a = f.aerodynamics
+            aero = DefaultAero(C_D0=a.C_D0, C_Y_fin=a.C_Y_fin, C_Y_cross=a.C_Y_cross,
+                               C_n_fin=a.C_n_fin)  # fmt: skip
+        c = f.controller
+        fl = c.fls_ftsmc
+        fls_kwargs: dict[str, Any] = fl.fls.model_dump(exclude_none=True)
+        laws: dict[str, Controller] = {
+            "smc": SMC(**c.smc.model_dump()),
+            "ntsmc": NTSMC(**c.ntsmc.model_dump()),
+            "fls-ftsmc": FLSFTSMC(
+                lam=fl.lam, kappa=fl.kappa, p=fl.p, q=fl.q, boundary_layer=fl.boundary_layer,
+                inertia=fl.inertia, fls=FuzzyApproximator(**fls_kwargs),
+            ),
+            "none": NoControl(),
+        }  # fmt: skip
+        sim = f.simulation
+        return cls(
+            name=f.name,
+            description=f.description,
+            plant_preset=f.plant.preset,
+            overrides=overrides,
+            uncertainty=f.plant.uncertainty,
+            altitude=f.plant.altitude,
+            aero=aero,
+            eta0=_vec3(f.initial.eta),
+            nu0=_vec3(f.initial.nu),
+            eta_d=_vec3(f.target.eta),
+            duration=sim.duration,
+            dt=sim.dt,
+            substeps=sim.substeps,
+            limits=Limits(
+                tau_max=_vec3(f.actuators.tau_max),
+                max_speed=sim.max_speed,
+                max_yaw_rate=sim.max_yaw_rate,
+            ),
+            tolerances=Tolerances(position=f.metrics.position_tol, yaw=f.metrics.yaw_tol),
+            controller=c.name,
+            laws=laws,
+            disturbance=Disturbance(
+                tuple(DisturbanceTerm(t.axis, t.amplitude, t.omega, t.phase)
+                      for t in f.disturbance.terms),
+                scale=f.disturbance.scale,
+            ),  # fmt: skip
+            wind=(f.wind.velocity[0], f.wind.velocity[1]),
+        )
+
+    @classmethod
+    def from_toml(cls, text: str) -> Scenario:
+        """Parse TOML text (see :meth:`to_toml`)."""
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"malformed TOML: {exc}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Scenario:
+        """Read a scenario TOML file."""
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ScenarioError(f"scenario file not found: {str(p)!r}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"cannot read scenario file {str(p)!r}: {exc}") from None
+        try:
+            return cls.from_toml(text)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{p.name}: {exc}") from None
+
+
+def _vec3(values: list[float]) -> tuple[float, float, float]:
+    return float(values[0]), float(values[1]), float(values[2])
+
+
+def _yang2019(name: str, plant_preset: str) -> Scenario:
+    return Scenario(
+        name=name,
+        description=(
+            "Yang (2019), Section 4: +-15 % parameter uncertainty, lateral disturbance "
+            "0.2 cos(pi t / 100) N, from (150 m, 50 m, 0.001 rad) at (8, 3, 0) to "
+            f"(1800 m, 950 m, 0.86 rad) in 300 s; parameter preset {plant_preset!r}."
+        ),
+        plant_preset=plant_preset,
+        uncertainty=0.15,
+        altitude=20000.0,
+        aero=DefaultAero(),
+        eta0=(150.0, 50.0, 0.001),
+        nu0=(8.0, 3.0, 0.0),
+        eta_d=(1800.0, 950.0, 0.86),
+        duration=300.0,
+        dt=0.01,
+        controller="fls-ftsmc",
+        disturbance=yang2019_disturbance(),
+    )
+
+
+_PRESETS = {
+    "yang2019": lambda: _yang2019("yang2019", "table1"),
+    "yang2019-plausible": lambda: _yang2019("yang2019-plausible", "plausible"),
+}
+PRESET_NAMES: tuple[str, ...] = tuple(_PRESETS)
+
+
+def scenario_preset(name: str) -> Scenario:
+    """Return a named scenario preset (``yang2019``, ``yang2019-plausible``).
+
+    Raises
+    ------
+    ScenarioError
+        If the name is unknown.
+    """
+    try:
+        return _PRESETS[name]()
+    except KeyError:
+        raise ScenarioError(
+            f"scenario must be one of {list(PRESET_NAMES)} or a .toml file, got {name!r}"
+        ) from None

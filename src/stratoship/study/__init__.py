@@ -1,0 +1,1 @@
+"""Studies built on the engine: the paper's reproduction and later campaigns."""
