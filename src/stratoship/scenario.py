@@ -113,7 +113,7 @@ class _NTSMC(_Section):
 
 
 class _FLS(_Section):
-    n_rules: Int = 16
+    n_rules: Int = 8
     width: Num = 1.0
     input_scale: list[Num] | None = None
     gamma_W: Num = 2.0

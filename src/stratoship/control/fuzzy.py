@@ -76,7 +76,7 @@ class FuzzyApproximator:
     def __init__(
         self,
         *,
-        n_rules: int = 16,
+        n_rules: int = 8,
         width: float = 1.0,
         input_scale: Sequence[float] = DEFAULT_INPUT_SCALE,
         gamma_W: float = 2.0,
