@@ -518,11 +518,15 @@ def _run(
             break
 
     if status != 0:
-        first = k_end // every + (1 if every > 0 and k_end % every != 0 else 0) if every > 0 else 0
+        first = -(-k_end // every) if every > 0 else 0  # first row not reached: ceil
         for row_i in range(first, traj.shape[0]):
             for c in range(traj.shape[1]):
                 traj[row_i, c] = np.nan
         met[_M_SETTLE] = np.nan
+        t_run = (k_end - 1) * dt
+        for i in range(3):
+            met[_M_TV_A + i] = met[_M_TV_A + i] / t_run if t_run > 0.0 else np.nan
+            met[_M_TV_TAU + i] = met[_M_TV_TAU + i] / t_run if t_run > 0.0 else np.nan
         return status, k_end - 1
     t_end = n_steps * dt
     if last_violation < 0:
