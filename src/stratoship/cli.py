@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
+from typer._click import exceptions as click_exc
 
 from stratoship.control import CONTROLLERS
 from stratoship.scenario import PRESET_NAMES, Scenario, ScenarioError, scenario_preset
@@ -155,19 +155,37 @@ def _finite_or_none(value: object) -> object:
     return value
 
 
+def _offending_value(exc: click_exc.BadParameter, args: list[str]) -> str:
+    """", got 'VALUE'" for the command-line value a bad parameter came from, if found."""
+    opts = getattr(exc.param, "opts", None) or []
+    for i, token in enumerate(args):
+        for opt in opts:
+            if token == opt and i + 1 < len(args):
+                return f", got {args[i + 1]!r}"
+            if token.startswith(opt + "="):
+                return f", got {token.split('=', 1)[1]!r}"
+    return ""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    args = sys.argv[1:] if argv is None else list(argv)
     try:
-        app(args=argv, standalone_mode=False, prog_name="stratoship")
-    except click.exceptions.NoArgsIsHelpError:
+        app(args=args, standalone_mode=False, prog_name="stratoship")
+    except click_exc.NoArgsIsHelpError as exc:
+        if exc.ctx is not None:
+            typer.echo(exc.ctx.get_help())
         return 0
-    except click.exceptions.Exit as exc:
+    except typer.Exit as exc:
         return int(exc.exit_code)
-    except click.exceptions.Abort:
+    except typer.Abort:
         typer.echo("stratoship: aborted", err=True)
         return 1
-    except click.UsageError as exc:
-        typer.echo(f"stratoship: error: {exc.format_message()}".replace("\n", " "), err=True)
+    except click_exc.UsageError as exc:
+        message = exc.format_message()
+        if isinstance(exc, click_exc.BadParameter):
+            message += _offending_value(exc, args)
+        typer.echo(f"stratoship: error: {message}".replace("\n", " "), err=True)
         return 2
     except (InputError, ScenarioError) as exc:
         typer.echo(f"stratoship: error: {exc}".replace("\n", " "), err=True)

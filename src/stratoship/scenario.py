@@ -174,15 +174,27 @@ class _ScenarioFile(_Section):
     wind: _Wind = Field(default_factory=_Wind)
 
 
+def _is_key(part: object) -> bool:
+    """A location part that is a key or index, not a pydantic union-branch tag."""
+    return isinstance(part, int) or (
+        isinstance(part, str) and "[" not in part and part not in {"float", "int", "str"}
+    )
+
+
 def _validation_message(err: ValidationError) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(part) for part in first["loc"]).replace("fls_ftsmc", "fls-ftsmc")
-    msg = first["msg"]
+    errors = err.errors()
+    first = errors[0]
+    parts = [p for p in first["loc"] if _is_key(p)]
+    loc = ".".join(str(part) for part in parts).replace("fls_ftsmc", "fls-ftsmc")
     if first["type"] == "extra_forbidden":
         return f"unknown key {loc!r} (value {first.get('input')!r})"
     if first["type"] == "missing":
         return f"missing key {loc!r}"
-    return f"{loc}: {msg}, got {first.get('input')!r}"
+    same_field = [e for e in errors if [p for p in e["loc"] if _is_key(p)] == parts]
+    if len(same_field) > 1:
+        # a union (a gain is a number or 3 numbers): report the field, not the branches
+        return f"{loc} must be a number or a list of 3 numbers, got {first.get('input')!r}"
+    return f"{loc}: {first['msg']}, got {first.get('input')!r}"
 
 
 # ----------------------------------------------------------------- the scenario
@@ -276,6 +288,17 @@ class Scenario:
             raise ScenarioError(
                 f"controller.name must be one of {sorted(CONTROLLERS)}, got {self.controller!r}"
             )
+        unknown = [name for name, _ in self.overrides if name not in PARAM_NAMES]
+        if unknown:
+            raise ScenarioError(
+                f"plant.{unknown[0]} is not a parameter; parameters are {list(PARAM_NAMES)}"
+            )
+        overrides = dict(self.overrides)
+        object.__setattr__(
+            self,
+            "overrides",
+            tuple((name, float(overrides[name])) for name in PARAM_NAMES if name in overrides),
+        )
         laws = {name: cls() for name, cls in CONTROLLERS.items()}
         laws.update(self.laws)
         object.__setattr__(self, "laws", laws)
@@ -410,15 +433,23 @@ class Scenario:
         c = f.controller
         fl = c.fls_ftsmc
         fls_kwargs: dict[str, Any] = fl.fls.model_dump(exclude_none=True)
-        laws: dict[str, Controller] = {
-            "smc": SMC(**c.smc.model_dump()),
-            "ntsmc": NTSMC(**c.ntsmc.model_dump()),
-            "fls-ftsmc": FLSFTSMC(
+        builders: dict[str, Any] = {
+            "smc": lambda: SMC(**c.smc.model_dump()),
+            "ntsmc": lambda: NTSMC(**c.ntsmc.model_dump()),
+            "fls-ftsmc": lambda: FLSFTSMC(
                 lam=fl.lam, kappa=fl.kappa, p=fl.p, q=fl.q, boundary_layer=fl.boundary_layer,
                 inertia=fl.inertia, fls=FuzzyApproximator(**fls_kwargs),
             ),
-            "none": NoControl(),
         }  # fmt: skip
+        laws: dict[str, Controller] = {"none": NoControl()}
+        for name, build in builders.items():
+            try:
+                laws[name] = build()
+            except ValueError as exc:
+                # "controller.p must ..." -> "controller.ntsmc.p must ..."
+                raise ScenarioError(
+                    str(exc).replace("controller.", f"controller.{name}.", 1)
+                ) from None
         sim = f.simulation
         return cls(
             name=f.name,

@@ -1,0 +1,660 @@
+"""The slow, obviously-correct NumPy reference path of the model and the closed loop.
+
+Everything here is written in matrix form, as the paper and Fossen's textbook write it, with
+no numba and no hand-expanded algebra, so that it can be read against the equations and used
+by the tests as the reference for the compiled engine (:mod:`stratoship.engine`)::
+
+    eta_dot = J(psi) nu                                                       (1)
+    M nu_dot = tau + tau_d - C_RB(nu) nu - C_A(nu_r) nu_r + F_a(nu_r)         (2), (5)-(8)
+
+:func:`simulate_reference` reproduces the kernel's semantics step for step: the controller
+is sampled at ``t_k = k dt`` and reads the exact state, its force is clipped and held over
+``[t_k, t_k + dt]`` (zero-order hold), the plant is integrated by ``substeps`` classic RK4
+steps with the disturbance evaluated at the stage times, the FLS input ``eta_ddot`` is the
+backward difference of ``eta_dot``, and the FLS weights are updated by explicit Euler after
+the command is computed. It is a plain Python loop over preallocated arrays, 100 to 500
+times slower than :func:`stratoship.engine.run_batch` for one run (measured on 20 s runs),
+and meant for short runs only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+
+from stratoship.control.base import Controller, NoControl
+from stratoship.control.fls_ftsmc import FLSFTSMC
+from stratoship.control.ntsmc import NTSMC
+from stratoship.control.smc import SMC
+from stratoship.disturbances import Disturbance
+from stratoship.engine import CHANNELS, Limits, MetricsOnly, SavePolicy, Tolerances, Trajectories
+from stratoship.model.aero import AeroModel
+from stratoship.params import AirshipParams
+
+__all__ = [
+    "ControlOutput",
+    "J",
+    "ReferenceResult",
+    "aero_force",
+    "controller_command",
+    "coriolis_a",
+    "coriolis_rb",
+    "eta_ddot",
+    "j_dot_nu",
+    "mass_matrix",
+    "n_term",
+    "plant_rhs",
+    "sig",
+    "simulate_reference",
+    "switch",
+    "wrap",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+_COLUMN: Final[dict[str, int]] = {name: i for i, name in enumerate(CHANNELS)}
+
+
+# --------------------------------------------------------------------------- model
+
+
+def mass_matrix(p: AirshipParams) -> FloatArray:
+    """The inertia matrix M of (3), rigid body plus added mass.
+
+    Parameters
+    ----------
+    p : AirshipParams
+        Airship parameters.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        ``[[m + m_u, 0, -m y_G], [0, m + m_v, m x_G], [-m y_G, m x_G, I_z + I_r]]``
+        (kg, kg m, kg m^2).
+    """
+    return p.mass_matrix()
+
+
+def coriolis_rb(p: AirshipParams, nu: npt.ArrayLike) -> FloatArray:
+    """Rigid-body Coriolis-centripetal matrix C_RB(nu), Fossen's skew-symmetric 3-DOF form.
+
+    ``C_RB(nu) nu = [-m v r - m x_G r^2, m u r - m y_G r^2, m x_G u r + m y_G v r]``.
+
+    Parameters
+    ----------
+    p : AirshipParams
+        Airship parameters.
+    nu : array_like, shape (3,)
+        Body velocity ``[u, v, r]`` (m/s, m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        Skew-symmetric, so ``nu^T C_RB(nu) nu = 0``. Units kg/s, kg m/s.
+    """
+    u, v, r = np.asarray(nu, dtype=np.float64)
+    m, x_G, y_G = p.m, p.x_G, p.y_G
+    c13 = -m * (x_G * r + v)
+    c23 = -m * (y_G * r - u)
+    return np.array(
+        [
+            [0.0, 0.0, c13],
+            [0.0, 0.0, c23],
+            [-c13, -c23, 0.0],
+        ]
+    )
+
+
+def coriolis_a(p: AirshipParams, nu_r: npt.ArrayLike) -> FloatArray:
+    """Added-mass Coriolis-centripetal matrix C_A(nu_r), Munk moment included (spec decision).
+
+    ``C_A(nu_r) nu_r = [-m_v v_r r, m_u u_r r, (m_v - m_u) u_r v_r]``.
+
+    Parameters
+    ----------
+    p : AirshipParams
+        Airship parameters.
+    nu_r : array_like, shape (3,)
+        Air-relative body velocity ``[u_r, v_r, r]`` (m/s, m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        Skew-symmetric, so ``nu_r^T C_A(nu_r) nu_r = 0``.
+    """
+    u_r, v_r, _ = np.asarray(nu_r, dtype=np.float64)
+    a1 = p.m_u * u_r
+    a2 = p.m_v * v_r
+    return np.array(
+        [
+            [0.0, 0.0, -a2],
+            [0.0, 0.0, a1],
+            [a2, -a1, 0.0],
+        ]
+    )
+
+
+def aero_force(p: AirshipParams, aero: AeroModel, rho: float, nu_r: npt.ArrayLike) -> FloatArray:
+    """Aerodynamic force and moment F_a(nu_r) of (6)-(8), body axes.
+
+    ``beta = atan2(v_r, u_r)``, ``Q = rho V^2 / 2``, ``X = Q K^(2/3) C_X(beta)``,
+    ``Y = Q K^(2/3) C_Y(beta)``, ``N = Q K C_n(beta)``.
+
+    Parameters
+    ----------
+    p : AirshipParams
+        Airship parameters (the hull volume K).
+    aero : AeroModel
+        Coefficient model, evaluated through ``aero.coefficients(beta)``.
+    rho : float
+        Air density, kg/m^3.
+    nu_r : array_like, shape (3,)
+        Air-relative body velocity (m/s, m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        ``[X_a, Y_a, N_a]`` in N, N, N m.
+    """
+    u_r, v_r, _ = np.asarray(nu_r, dtype=np.float64)
+    V = math.hypot(u_r, v_r)
+    beta = math.atan2(v_r, u_r)
+    C_X, C_Y, C_n = aero.coefficients(np.array(beta))
+    Q = 0.5 * rho * V**2
+    area = p.K ** (2.0 / 3.0)
+    return np.array([Q * area * float(C_X), Q * area * float(C_Y), Q * p.K * float(C_n)])
+
+
+def n_term(
+    p: AirshipParams,
+    aero: AeroModel,
+    rho: float,
+    nu: npt.ArrayLike,
+    nu_r: npt.ArrayLike,
+) -> FloatArray:
+    """The nonlinear term ``N(nu) = C_RB(nu) nu + C_A(nu_r) nu_r - F_a(nu_r)`` of (2).
+
+    Parameters
+    ----------
+    p : AirshipParams
+    aero : AeroModel
+    rho : float
+        Air density, kg/m^3.
+    nu, nu_r : array_like, shape (3,)
+        Body and air-relative body velocity (m/s, m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        N, N, N m.
+    """
+    nu_a = np.asarray(nu, dtype=np.float64)
+    nu_r_a = np.asarray(nu_r, dtype=np.float64)
+    return np.asarray(
+        coriolis_rb(p, nu_a) @ nu_a
+        + coriolis_a(p, nu_r_a) @ nu_r_a
+        - aero_force(p, aero, rho, nu_r_a),
+        dtype=np.float64,
+    )
+
+
+def J(psi: float) -> FloatArray:
+    """Rotation from body to earth frame of (1).
+
+    Parameters
+    ----------
+    psi : float
+        Heading, rad.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        ``[[cos psi, -sin psi, 0], [sin psi, cos psi, 0], [0, 0, 1]]``.
+    """
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def j_dot_nu(psi: float, nu: npt.ArrayLike) -> FloatArray:
+    """``J_dot(psi) nu = r [-u sin psi - v cos psi, u cos psi - v sin psi, 0]``.
+
+    Parameters
+    ----------
+    psi : float
+        Heading, rad.
+    nu : array_like, shape (3,)
+        Body velocity (m/s, m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        m/s^2, m/s^2, rad/s^2.
+    """
+    nu_a = np.asarray(nu, dtype=np.float64)
+    r = float(nu_a[2])
+    c, s = math.cos(psi), math.sin(psi)
+    J_dot = r * np.array([[-s, -c, 0.0], [c, -s, 0.0], [0.0, 0.0, 0.0]])
+    return np.asarray(J_dot @ nu_a, dtype=np.float64)
+
+
+def wrap(angle: float) -> float:
+    """Wrap an angle (rad) to (-pi, pi]."""
+    w = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if w <= -math.pi else w
+
+
+def plant_rhs(
+    t: float,
+    state: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    p: AirshipParams,
+    aero: AeroModel,
+    rho: float,
+    disturbance: Disturbance,
+    wind: tuple[float, float] = (0.0, 0.0),
+) -> FloatArray:
+    """Right-hand side of (1)-(2): ``d/dt [eta, nu]``.
+
+    ``M nu_dot = tau + tau_d(t) - C_RB(nu) nu - C_A(nu_r) nu_r + F_a(nu_r)`` solved with
+    :func:`numpy.linalg.solve` (after diagonal equilibration), ``nu_r = nu - J(psi)^T [w_x,
+    w_y, 0]``.
+
+    Parameters
+    ----------
+    t : float
+        Time, s (the disturbance's argument).
+    state : array_like, shape (6,)
+        ``[x, y, psi, u, v, r]`` (m, m, rad, m/s, m/s, rad/s).
+    tau : array_like, shape (3,)
+        Control force and moment (N, N, N m).
+    p : AirshipParams
+        The plant.
+    aero : AeroModel
+        Aerodynamic coefficients.
+    rho : float
+        Air density, kg/m^3.
+    disturbance : Disturbance
+        ``tau_d(t)``.
+    wind : tuple of 2 floats
+        Constant earth-frame wind ``(w_x, w_y)``, m/s (as :func:`stratoship.engine.run_batch`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (6,)
+        ``[x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot]``.
+    """
+    x = np.asarray(state, dtype=np.float64)
+    psi = float(x[2])
+    nu = x[3:6]
+    Jm = J(psi)
+    nu_w = Jm.T @ np.array([wind[0], wind[1], 0.0])
+    nu_r = nu - nu_w
+    tau_d = disturbance.force(t)
+    rhs = np.asarray(tau, dtype=np.float64) + tau_d - n_term(p, aero, rho, nu, nu_r)
+    # M is symmetric positive definite but badly scaled (kg against kg m^2), and LU with
+    # partial pivoting is not scaling invariant: solve the Jacobi-equilibrated system
+    # (D M D) y = D rhs, nu_dot = D y, D = diag(M)^(-1/2), so every component is accurate.
+    M = mass_matrix(p)
+    D = 1.0 / np.sqrt(np.diag(M))
+    nu_dot = D * np.linalg.solve(M * np.outer(D, D), D * rhs)
+    return np.concatenate([Jm @ nu, nu_dot])
+
+
+def eta_ddot(state: npt.ArrayLike, nu_dot: npt.ArrayLike) -> FloatArray:
+    """Earth-frame acceleration ``eta_ddot = J_dot nu + J nu_dot``.
+
+    Parameters
+    ----------
+    state : array_like, shape (6,)
+        ``[x, y, psi, u, v, r]``.
+    nu_dot : array_like, shape (3,)
+        Body acceleration (m/s^2, m/s^2, rad/s^2).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+    """
+    x = np.asarray(state, dtype=np.float64)
+    psi = float(x[2])
+    return np.asarray(
+        j_dot_nu(psi, x[3:6]) + J(psi) @ np.asarray(nu_dot, dtype=np.float64), dtype=np.float64
+    )
+
+
+# --------------------------------------------------------------------------- controllers
+
+
+def sig(x: npt.ArrayLike, k: float) -> FloatArray:
+    """``sig(x)^k = sign(x) |x|^k``, elementwise (the real, odd power of (18), (23))."""
+    arr = np.asarray(x, dtype=np.float64)
+    return np.asarray(np.sign(arr) * np.abs(arr) ** k, dtype=np.float64)
+
+
+def switch(s: npt.ArrayLike, phi: npt.ArrayLike) -> FloatArray:
+    """``sign(s)`` where ``phi == 0``, the boundary layer ``sat(s / phi)`` where ``phi > 0``."""
+    s_a = np.asarray(s, dtype=np.float64)
+    phi_a = np.broadcast_to(np.asarray(phi, dtype=np.float64), s_a.shape)
+    safe = np.where(phi_a > 0.0, phi_a, 1.0)
+    return np.asarray(np.where(phi_a > 0.0, np.clip(s_a / safe, -1.0, 1.0), np.sign(s_a)))
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """What a control law computes at one sample.
+
+    Attributes
+    ----------
+    s : numpy.ndarray, shape (3,)
+        Sliding variable (zeros for :class:`NoControl`).
+    a : numpy.ndarray, shape (3,)
+        Earth-frame acceleration command (m/s^2, m/s^2, rad/s^2), ``-f_hat`` included.
+    tau : numpy.ndarray, shape (3,)
+        Body force and moment before actuator limits (N, N, N m).
+    f_hat : numpy.ndarray, shape (3,)
+        FLS estimate of f (zeros for the other laws).
+    xi : numpy.ndarray, shape (n_rules,)
+        FLS basis at this sample (empty for the other laws).
+    """
+
+    s: FloatArray
+    a: FloatArray
+    tau: FloatArray
+    f_hat: FloatArray
+    xi: FloatArray
+
+
+def controller_command(
+    controller: Controller,
+    state: npt.ArrayLike,
+    eta_d: npt.ArrayLike,
+    *,
+    nominal: AirshipParams,
+    aero: AeroModel,
+    rho: float,
+    theta: npt.ArrayLike | None = None,
+    eta_ddot_estimate: npt.ArrayLike | None = None,
+) -> ControlOutput:
+    """Sliding variable, acceleration command and body force of a law, in vector form.
+
+    ``e = eta - eta_d`` (yaw wrapped), ``e_dot = J nu``, and
+
+    * SMC (11)-(13): ``s = e_dot + alpha e``, ``a = -alpha e_dot - rho s - gamma sign(s)``;
+    * NTSMC (18), (23): ``s = e + lambda^-1 sig(e_dot)^(p/q)``,
+      ``a = -(q/p) lambda sig(e_dot)^(2 - p/q) - kappa sign(s)``;
+    * FLS-FTSMC (30): the NTSMC command minus ``f_hat = Theta^T xi(x)``,
+      ``x = [e, e_dot, eta, eta_dot, eta_ddot]``;
+
+    (sign replaced by ``sat(s / phi)`` where a boundary layer is set), mapped to the body force
+    ``tau = M_hat J^T (a - J_dot nu) + N_hat(nu)`` (SMC, NTSMC; nominal parameters, no wind),
+    ``tau = M_hat J^T (a - J_dot nu)`` (FLS-FTSMC, ``inertia="nominal"``) or
+    ``tau = J^T (a - J_dot nu)`` (``inertia="identity"``).
+
+    Parameters
+    ----------
+    controller : Controller
+        :class:`SMC`, :class:`NTSMC`, :class:`FLSFTSMC` or :class:`NoControl`.
+    state : array_like, shape (6,)
+        ``[x, y, psi, u, v, r]``.
+    eta_d : array_like, shape (3,)
+        Target pose (m, m, rad).
+    nominal : AirshipParams
+        The controller's model (M_hat, N_hat).
+    aero : AeroModel
+        Aerodynamic model of N_hat.
+    rho : float
+        Air density, kg/m^3.
+    theta : array_like, shape (n_rules, 3), optional
+        FLS weights Theta (FLS-FTSMC only; zeros if omitted).
+    eta_ddot_estimate : array_like, shape (3,), optional
+        The FLS input eta_ddot (FLS-FTSMC only; zeros if omitted).
+
+    Returns
+    -------
+    ControlOutput
+
+    Raises
+    ------
+    TypeError
+        For a controller type this reference does not know.
+    """
+    x = np.asarray(state, dtype=np.float64)
+    eta = x[0:3]
+    nu = x[3:6]
+    psi = float(eta[2])
+    target = np.asarray(eta_d, dtype=np.float64)
+    e = eta - target
+    e[2] = wrap(float(eta[2] - target[2]))
+    Jm = J(psi)
+    e_dot = Jm @ nu
+    zero3 = np.zeros(3)
+    f_hat = np.zeros(3)
+    xi = np.zeros(0)
+    if isinstance(controller, NoControl):
+        return ControlOutput(zero3, zero3.copy(), zero3.copy(), f_hat, xi)
+    if isinstance(controller, SMC):
+        alpha = np.array(controller.alpha)
+        s = e_dot + alpha * e
+        a = (
+            -alpha * e_dot
+            - np.array(controller.rho) * s
+            - np.array(controller.gamma) * switch(s, controller.boundary_layer)
+        )
+        mapping = "model"
+    elif isinstance(controller, NTSMC | FLSFTSMC):
+        law = controller if isinstance(controller, NTSMC) else controller.ntsm
+        lam = np.array(law.lam)
+        kappa = np.array(law.kappa)
+        ratio = law.p / law.q
+        s = e + sig(e_dot, ratio) / lam
+        a = -(law.q / law.p) * lam * sig(e_dot, 2.0 - ratio) - kappa * switch(s, law.boundary_layer)
+        mapping = "model"
+        if isinstance(controller, FLSFTSMC):
+            eta_dd = np.zeros(3) if eta_ddot_estimate is None else np.asarray(eta_ddot_estimate)
+            fls_input = np.concatenate([e, e_dot, eta, e_dot, eta_dd])
+            xi = np.asarray(controller.fls.basis(fls_input), dtype=np.float64)
+            Theta = np.zeros((controller.fls.n_rules, 3)) if theta is None else np.asarray(theta)
+            f_hat = Theta.T @ xi
+            a = a - f_hat
+            mapping = controller.inertia
+    else:
+        raise TypeError(f"no reference for controller {type(controller).__name__}")
+    b = Jm.T @ (a - j_dot_nu(psi, nu))
+    if mapping == "identity":
+        tau = b
+    else:
+        tau = mass_matrix(nominal) @ b
+        if mapping == "model":
+            tau = tau + n_term(nominal, aero, rho, nu, nu)
+    return ControlOutput(
+        np.asarray(s, dtype=np.float64),
+        np.asarray(a, dtype=np.float64),
+        np.asarray(tau, dtype=np.float64),
+        np.asarray(f_hat, dtype=np.float64),
+        xi,
+    )
+
+
+# --------------------------------------------------------------------------- closed loop
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceResult:
+    """Output of :func:`simulate_reference` (one run).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n_rows,)
+        Times of the kept rows, s (``n_steps + 1`` rows for ``Trajectories(every=1)``).
+    trajectory : numpy.ndarray, shape (n_rows, len(CHANNELS))
+        Logged signals in the order of :data:`stratoship.engine.CHANNELS`; NaN after a
+        failure.
+    status : int
+        0 completed, 1 diverged, 2 non-finite (as :class:`stratoship.engine.Status`).
+    steps : int
+        Plant steps completed.
+    theta : numpy.ndarray, shape (n_rules, 3)
+        Final FLS weights (empty for the other laws).
+    """
+
+    t: FloatArray
+    trajectory: FloatArray
+    status: int
+    steps: int
+    theta: FloatArray
+
+
+def _rk4_step(
+    t: float,
+    state: FloatArray,
+    tau: FloatArray,
+    h: float,
+    p: AirshipParams,
+    aero: AeroModel,
+    rho: float,
+    disturbance: Disturbance,
+    wind: tuple[float, float],
+) -> FloatArray:
+    """One classic RK4 step of :func:`plant_rhs` with tau held."""
+    k1 = plant_rhs(t, state, tau, p, aero, rho, disturbance, wind)
+    k2 = plant_rhs(t + 0.5 * h, state + 0.5 * h * k1, tau, p, aero, rho, disturbance, wind)
+    k3 = plant_rhs(t + 0.5 * h, state + 0.5 * h * k2, tau, p, aero, rho, disturbance, wind)
+    k4 = plant_rhs(t + h, state + h * k3, tau, p, aero, rho, disturbance, wind)
+    return np.asarray(state + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), dtype=np.float64)
+
+
+def simulate_reference(
+    *,
+    plant: AirshipParams,
+    nominal: AirshipParams,
+    controller: Controller,
+    aero: AeroModel,
+    disturbance: Disturbance,
+    eta0: npt.ArrayLike,
+    nu0: npt.ArrayLike,
+    eta_d: npt.ArrayLike,
+    rho: float,
+    duration: float,
+    dt: float = 0.01,
+    substeps: int = 1,
+    wind: tuple[float, float] = (0.0, 0.0),
+    limits: Limits | None = None,
+    tolerances: Tolerances | None = None,
+    save: SavePolicy | None = None,
+) -> ReferenceResult:
+    """Simulate ONE closed-loop run with the kernel's semantics, in plain NumPy.
+
+    Per controller sample ``t_k = k dt``, k = 0..n: the law reads the exact state and
+    computes ``s, a, tau`` (:func:`controller_command`), tau is clipped to
+    ``limits.tau_max``, FLS weights take one explicit-Euler step of (33), the row is logged,
+    and (k < n) the plant takes ``substeps`` RK4 steps of length ``dt / substeps`` with tau
+    held. The FLS input eta_ddot is ``(eta_dot(t_k) - eta_dot(t_(k-1))) / dt`` (0 at k = 0).
+    The logged ``f = eta_ddot - a`` uses the true ``eta_ddot`` at ``t_k``.
+
+    Parameters
+    ----------
+    plant : AirshipParams
+        The true airship.
+    nominal, controller, aero, disturbance, eta0, nu0, eta_d, rho, duration, dt, substeps, wind
+        As :func:`stratoship.engine.run_batch` (``eta0, nu0, eta_d`` of shape (3,)).
+    limits : Limits, optional
+        Actuator clipping and the divergence thresholds (same tests as the kernel).
+    tolerances : Tolerances, optional
+        Accepted for signature parity with ``run_batch``; the reference computes no metrics.
+    save : SavePolicy, optional
+        :class:`Trajectories` (default, every sample) or :class:`MetricsOnly` (no rows).
+
+    Returns
+    -------
+    ReferenceResult
+    """
+    del tolerances  # no online metrics in the reference path
+    limits = Limits() if limits is None else limits
+    save = Trajectories() if save is None else save
+    if not isinstance(plant, AirshipParams):
+        raise TypeError("simulate_reference simulates one run: plant must be AirshipParams")
+    n_steps = round(duration / dt)
+    if n_steps < 1 or not math.isclose(n_steps * dt, duration, rel_tol=1e-9, abs_tol=1e-12):
+        raise ValueError(
+            f"simulation.duration must be a whole number of steps dt={dt!r}, got {duration!r}"
+        )
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"simulation.substeps must be an integer >= 1, got {substeps!r}")
+    every = 0 if isinstance(save, MetricsOnly) else save.every
+    n_rows = n_steps // every + 1 if every > 0 else 0
+    n_ch = len(CHANNELS)
+    trajectory = np.full((n_rows, n_ch), np.nan)
+    times = np.arange(n_rows, dtype=np.float64) * (dt * every) if every > 0 else np.zeros(0)
+    tau_max = np.array(limits.tau_max, dtype=np.float64)
+    target = np.asarray(eta_d, dtype=np.float64).reshape(3)
+    state = np.concatenate(
+        [
+            np.asarray(eta0, dtype=np.float64).reshape(3),
+            np.asarray(nu0, dtype=np.float64).reshape(3),
+        ]
+    )
+    theta = (
+        np.zeros((controller.fls.n_rules, 3))
+        if isinstance(controller, FLSFTSMC)
+        else np.zeros((0, 3))
+    )
+    h = dt / substeps
+    eta_dot_prev = np.zeros(3)
+    status = 0
+    steps = n_steps
+    col = _COLUMN
+
+    for k in range(n_steps + 1):
+        t = k * dt
+        psi = float(state[2])
+        eta_dot = J(psi) @ state[3:6]
+        eta_dd_est = (eta_dot - eta_dot_prev) / dt if k > 0 else np.zeros(3)
+        out = controller_command(
+            controller, state, target, nominal=nominal, aero=aero, rho=rho, theta=theta,
+            eta_ddot_estimate=eta_dd_est,
+        )  # fmt: skip
+        tau = np.clip(out.tau, -tau_max, tau_max)
+        if isinstance(controller, FLSFTSMC):
+            gamma_W, beta_W = controller.fls.gamma_W, controller.fls.beta_W
+            Theta_dot = (
+                gamma_W * np.outer(out.xi, out.s)
+                - beta_W * float(np.linalg.norm(out.s)) * gamma_W * theta
+            )
+            theta = theta + dt * Theta_dot
+        eta_dot_prev = eta_dot
+
+        if every > 0 and k % every == 0:
+            nu_dot = plant_rhs(t, state, tau, plant, aero, rho, disturbance, wind)[3:6]
+            f_true = eta_ddot(state, nu_dot) - out.a
+            e = state[0:3] - target
+            e[2] = wrap(float(state[2] - target[2]))
+            row = trajectory[k // every]
+            row[col["x"] : col["r"] + 1] = state
+            row[col["tau_u"] : col["tau_r"] + 1] = tau
+            row[col["a_x"] : col["a_psi"] + 1] = out.a
+            row[col["s_x"] : col["s_psi"] + 1] = out.s
+            row[col["V"]] = 0.5 * float(out.s @ out.s)
+            row[col["f_hat_x"] : col["f_hat_psi"] + 1] = out.f_hat
+            row[col["f_x"] : col["f_psi"] + 1] = f_true
+            row[col["e_x"] : col["e_psi"] + 1] = e
+
+        if k == n_steps:
+            break
+        for sub in range(substeps):
+            state = _rk4_step(t + sub * h, state, tau, h, plant, aero, rho, disturbance, wind)
+        if not np.all(np.isfinite(state)):
+            status = 2
+        elif math.hypot(state[3], state[4]) > limits.max_speed or abs(state[5]) > (
+            limits.max_yaw_rate
+        ):
+            status = 1
+        if status != 0:
+            steps = k
+            if every > 0:
+                first = -(-(k + 1) // every)  # rows at or after the failed step's end
+                trajectory[first:] = np.nan
+            break
+    return ReferenceResult(t=times, trajectory=trajectory, status=status, steps=steps, theta=theta)

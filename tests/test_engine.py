@@ -1,0 +1,280 @@
+"""Tests of the compiled closed loop: against the NumPy reference path, determinism, failure
+isolation inside a batch and the online metrics on hand-checkable cases."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+from stratoship.control import FLSFTSMC, NTSMC, SMC, Controller, FuzzyApproximator, NoControl
+from stratoship.disturbances import Disturbance, yang2019_disturbance
+from stratoship.engine import (
+    CHANNELS,
+    METRIC_NAMES,
+    BatchArrays,
+    Limits,
+    MetricsOnly,
+    Status,
+    Trajectories,
+    run_batch,
+)
+from stratoship.model.aero import DefaultAero, NoAero
+from stratoship.params import AirshipParams, preset
+from stratoship.reference import simulate_reference
+
+FloatArray = npt.NDArray[np.float64]
+
+RHO_20KM = 0.08891  # kg/m^3
+NOMINAL = preset("table1")
+PLANT = NOMINAL.perturbed(np.random.default_rng(2019), 0.15)
+COL = {name: i for i, name in enumerate(CHANNELS)}
+S_COLS = [COL["s_x"], COL["s_y"], COL["s_psi"]]
+
+YANG2019: dict[str, Any] = {
+    "nominal": NOMINAL,
+    "aero": DefaultAero(),
+    "disturbance": yang2019_disturbance(),
+    "eta0": (150.0, 50.0, 0.001),
+    "nu0": (8.0, 3.0, 0.0),
+    "eta_d": (1800.0, 950.0, 0.86),
+    "rho": RHO_20KM,
+    "duration": 20.0,
+    "dt": 0.01,
+}
+
+
+def _metrics(out: BatchArrays, run: int = 0) -> dict[str, float]:
+    return dict(zip(METRIC_NAMES, (float(v) for v in out.metrics[run]), strict=True))
+
+
+# ----------------------------------------------------------------------------- reference path
+
+
+def _first_sign_difference(a: FloatArray, b: FloatArray) -> int:
+    """Index of the first sample where sign(s) differs between two runs (or n_rows)."""
+    differ = np.any(np.sign(a[:, S_COLS]) != np.sign(b[:, S_COLS]), axis=1)
+    return int(np.argmax(differ)) if differ.any() else a.shape[0]
+
+
+CASES: list[tuple[str, Controller, dict[str, Any]]] = [
+    ("smc", SMC(), {}),
+    ("ntsmc", NTSMC(), {}),
+    ("fls-ftsmc", FLSFTSMC(), {}),
+    # wind, substeps, actuator limits, a boundary layer and the paper-literal inertia
+    (
+        "smc-wind-limits",
+        SMC(boundary_layer=(0.5, 0.5, 0.01)),
+        {"wind": (3.0, -2.0), "substeps": 3, "limits": Limits(tau_max=(2e5, 2e5, 5e6))},
+    ),
+    ("fls-identity", FLSFTSMC(inertia="identity", fls=FuzzyApproximator(n_rules=8)),
+     {"duration": 10.0, "substeps": 2}),
+    ("open-loop", NoControl(), {"wind": (1.0, 2.0)}),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "controller", "extra"), CASES, ids=[c[0] for c in CASES])
+def test_compiled_engine_matches_the_reference_path(
+    name: str, controller: Controller, extra: dict[str, Any]
+) -> None:
+    """Every channel agrees to 1e-9 of its range over the run (measured <= 1e-13).
+
+    A chattering law could amplify round-off if sign(s) flipped differently in the two
+    paths; the comparison then stops at the first flip (none occurred when measured).
+    """
+    kwargs = {**YANG2019, **extra}
+    compiled = run_batch(plant=[PLANT], controller=controller, **kwargs)
+    reference = simulate_reference(plant=PLANT, controller=controller, **kwargs)
+    assert compiled.status[0] == reference.status == Status.OK
+    np.testing.assert_array_equal(compiled.t, reference.t)
+    a = compiled.trajectories[0]
+    b = reference.trajectory
+    assert a.shape == b.shape
+    n = _first_sign_difference(a, b)
+    assert n > 0.5 * a.shape[0], f"sign(s) differs from sample {n} of {a.shape[0]}"
+    scale = np.abs(b[:n]).max(axis=0) + 1e-300
+    error = (np.abs(a[:n] - b[:n]) / scale).max(axis=0)
+    worst = {CHANNELS[i]: float(error[i]) for i in np.argsort(error)[-3:]}
+    assert error.max() < 1e-9, worst
+    if "limits" in extra:  # the actuator limits are really exercised
+        tau = b[:, [COL["tau_u"], COL["tau_v"], COL["tau_r"]]]
+        assert np.any(np.abs(tau) == np.array(extra["limits"].tau_max), axis=0).all()
+
+
+def test_reference_and_engine_decimate_and_stop_the_same_way() -> None:
+    """save=Trajectories(every=7) and a divergence midway: same rows, same NaN tail."""
+    # NTSMC passes 20 m/s after about 5 s of the yang2019 manoeuvre
+    kwargs = {**YANG2019, "duration": 10.0, "save": Trajectories(every=7),
+              "limits": Limits(max_speed=20.0)}  # fmt: skip
+    compiled = run_batch(plant=[PLANT], controller=NTSMC(), **kwargs)
+    reference = simulate_reference(plant=PLANT, controller=NTSMC(), **kwargs)
+    assert compiled.status[0] == reference.status == Status.DIVERGED
+    assert compiled.steps[0] == reference.steps
+    assert 0 < reference.steps < 1000
+    a = compiled.trajectories[0]
+    b = reference.trajectory
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    finite = ~np.isnan(b)
+    np.testing.assert_allclose(a[finite], b[finite], rtol=1e-9, atol=1e-9)
+    empty = run_batch(plant=[PLANT], controller=SMC(), **{**YANG2019, "save": MetricsOnly()})
+    assert empty.trajectories.shape == (1, 0, len(CHANNELS))
+    assert empty.t.shape == (0,)
+
+
+# ----------------------------------------------------------------------------- determinism
+
+
+def _plants(n: int) -> list[AirshipParams]:
+    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(7).spawn(n)]
+    return [NOMINAL.perturbed(rng, 0.15) for rng in rngs]
+
+
+def _assert_same(a: BatchArrays, i: int, b: BatchArrays, j: int) -> None:
+    assert np.array_equal(a.trajectories[i], b.trajectories[j], equal_nan=True)
+    assert np.array_equal(a.metrics[i], b.metrics[j], equal_nan=True)
+    assert a.status[i] == b.status[j]
+    assert a.steps[i] == b.steps[j]
+
+
+@pytest.mark.parametrize("controller", [FLSFTSMC(), SMC()], ids=["fls-ftsmc", "smc"])
+def test_bitwise_determinism_and_batch_independence(controller: Controller) -> None:
+    plants = _plants(5)
+    first = run_batch(plant=plants, controller=controller, **YANG2019)
+    again = run_batch(plant=plants, controller=controller, **YANG2019)
+    for i in range(5):
+        _assert_same(first, i, again, i)
+    # run i of a batch of 5 == a batch of 1 with run i's parameters == a batch of 3
+    for i in range(5):
+        alone = run_batch(plant=[plants[i]], controller=controller, **YANG2019)
+        _assert_same(first, i, alone, 0)
+    middle = run_batch(plant=plants[1:4], controller=controller, **YANG2019)
+    for j in range(3):
+        _assert_same(first, j + 1, middle, j)
+    # the runs really differ (the FLS weights are per run, not shared)
+    assert not np.array_equal(first.trajectories[0], first.trajectories[1])
+
+
+def test_a_failing_run_never_stops_the_batch() -> None:
+    """Absurd velocity (DIVERGED) and a vanishing yaw inertia (NON_FINITE) in one batch."""
+    base = NOMINAL.to_array()
+    plants = np.array([base, base, base, PLANT.to_array()])
+    plants[2, 3] = 1e-300  # I_z: r_dot = N_r / 1e-300 overflows
+    plants[2, 4] = 0.0  # I_r
+    nu0 = np.array([[8.0, 3.0, 0.0], [1e6, 0.0, 0.0], [8.0, 3.0, 0.0], [8.0, 3.0, 0.0]])
+    kwargs = {**YANG2019, "nu0": nu0}
+    out = run_batch(plant=plants, controller=SMC(), **kwargs)
+    assert out.status.tolist() == [Status.OK, Status.DIVERGED, Status.NON_FINITE, Status.OK]
+    n_rows = out.trajectories.shape[1]
+    assert out.steps.tolist() == [n_rows - 1, 0, 0, n_rows - 1]
+    for i in (1, 2):
+        traj = out.trajectories[i]
+        assert np.all(np.isnan(traj[1:])), i  # NaN after the failed first step
+        assert math.isnan(_metrics(out, i)["settling_time"])
+    assert out.trajectories[1, 0, COL["u"]] == 1e6  # the initial row is still logged
+    for i in (0, 3):
+        alone = run_batch(plant=plants[i : i + 1], controller=SMC(),
+                          **{**kwargs, "nu0": nu0[i]})  # fmt: skip
+        _assert_same(out, i, alone, 0)
+        assert np.all(np.isfinite(out.trajectories[i]))
+    assert Status(out.status[1]).message.startswith("stopped")
+
+
+# ----------------------------------------------------------------------------- online metrics
+
+
+def _drift(
+    eta0: tuple[float, float, float],
+    nu0: tuple[float, float, float],
+    eta_d: tuple[float, float, float],
+    duration: float,
+    dt: float,
+) -> BatchArrays:
+    """NoControl, no aerodynamics, no disturbance: a constant-velocity straight line."""
+    return run_batch(
+        plant=[NOMINAL], nominal=NOMINAL, controller=NoControl(), aero=NoAero(),
+        disturbance=Disturbance(), eta0=eta0, nu0=nu0, eta_d=eta_d, rho=RHO_20KM,
+        duration=duration, dt=dt,
+    )  # fmt: skip
+
+
+def test_metrics_of_a_constant_velocity_drift() -> None:
+    """e_x = -200 + 2 t, e_y = -30, e_psi = -0.5 over T = 30 s, dt = 0.01.
+
+    The kernel integrates with the left rectangle rule over the n samples t_0..t_(n-1), so
+    for the linear e_x the error is exactly |slope| T dt / 2 (IAE) and the corresponding
+    Euler-Maclaurin terms for ISE and ITAE; the constant axes are exact.
+    """
+    T, dt, u = 30.0, 0.01, 2.0
+    out = _drift((0.0, 0.0, 0.0), (u, 0.0, 0.0), (200.0, 30.0, 0.5), T, dt)
+    assert out.status[0] == Status.OK
+    m = _metrics(out)
+    traj = out.trajectories[0]
+    np.testing.assert_allclose(traj[:, COL["x"]], u * out.t, rtol=1e-14, atol=1e-10)
+
+    # IAE: integral of (200 - 2 t) over [0, T] = 200 T - T^2; rectangle rule adds u T dt / 2.
+    iae_exact = 200.0 * T - T**2
+    assert m["iae_x"] == pytest.approx(iae_exact + u * T * dt / 2.0, rel=1e-10)
+    assert abs(m["iae_x"] - iae_exact) <= u * T * dt / 2.0 * (1 + 1e-9)
+    assert m["iae_y"] == pytest.approx(30.0 * T, rel=1e-10)
+    assert m["iae_psi"] == pytest.approx(0.5 * T, rel=1e-10)
+    # ISE: integral of (200 - 2 t)^2 = (200^3 - 140^3) / 6; left sums overshoot a decreasing
+    # integrand by at most dt (f(0) - f(T)) / 2 + O(dt^2).
+    ise_exact = (200.0**3 - 140.0**3) / 6.0
+    assert abs(m["ise_x"] - ise_exact) <= dt * (200.0**2 - 140.0**2) / 2.0 * 1.01
+    assert m["ise_x"] > ise_exact
+    assert m["ise_psi"] == pytest.approx(0.25 * T, rel=1e-10)
+    # ITAE: integral of t (200 - 2 t) = 100 T^2 - 2 T^3 / 3; left sum of t f(t) is low by
+    # dt (g(T) - g(0)) / 2 with g = t f(t), g(T) = 30 * 140.
+    itae_exact = 100.0 * T**2 - 2.0 * T**3 / 3.0
+    assert m["itae_x"] == pytest.approx(itae_exact - dt * (T * 140.0) / 2.0, rel=1e-6)
+    assert m["itae_psi"] == pytest.approx(0.5 * T**2 / 2.0 - 0.5 * dt * T / 2.0, rel=1e-9)
+    # no force, no chattering, constant speed, never settled, final errors
+    for axis in ("u", "v", "r"):
+        assert m[f"effort_{axis}"] == 0.0
+        assert m[f"peak_tau_{axis}"] == 0.0
+        assert m[f"chatter_tau_{axis}"] == 0.0
+    for axis in ("x", "y", "psi"):
+        assert m[f"chatter_a_{axis}"] == 0.0
+    assert m["peak_speed"] == pytest.approx(u, rel=1e-14)
+    assert math.isnan(m["settling_time"])
+    assert m["final_e_x"] == pytest.approx(-140.0, rel=1e-12)
+    assert m["final_e_y"] == pytest.approx(-30.0, rel=1e-12)
+    assert m["final_e_psi"] == pytest.approx(-0.5, rel=1e-12)
+
+
+def test_settling_and_zero_time_of_a_slow_drift_into_the_target() -> None:
+    """e_x = -2 + 0.1 t: inside the 1 m tolerance from t = 10 s on, to the end (15 s)."""
+    dt = 0.01
+    # along the body x axis (a sideslip would turn the airship: the Munk moment)
+    out = _drift((0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (2.0, 0.0, 0.0), 15.0, dt)
+    m = _metrics(out)
+    traj = out.trajectories[0]
+    np.testing.assert_allclose(traj[:, COL["e_x"]], -2.0 + 0.1 * out.t, atol=1e-12)
+    np.testing.assert_allclose(traj[:, COL["e_y"]], 0.0, atol=1e-12)
+    assert abs(m["settling_time"] - 10.0) <= dt + 1e-9
+    # NoControl has s = 0, which counts as on the surface from the first sample.
+    assert m["reach_time_x"] == 0.0
+    assert m["e_reach_x"] == pytest.approx(2.0)
+    assert abs(m["zero_time_x"] - 10.0) <= dt + 1e-9
+    assert m["zero_time_y"] == 0.0
+    assert m["zero_time_psi"] == 0.0
+    assert m["peak_speed"] == pytest.approx(0.1, rel=1e-14)
+
+
+def test_reaching_time_metric_matches_the_logged_sliding_variable() -> None:
+    """reach_time is the first sample where s has changed sign; e_reach is |e| there."""
+    out = run_batch(plant=[PLANT], controller=NTSMC(), **YANG2019)
+    m = _metrics(out)
+    traj = out.trajectories[0]
+    for axis in ("x", "y", "psi"):
+        s = traj[:, COL[f"s_{axis}"]]
+        flipped = np.nonzero(np.sign(s) != np.sign(s[0]))[0]
+        if flipped.size == 0:
+            assert math.isnan(m[f"reach_time_{axis}"])
+            continue
+        k = int(flipped[0])
+        assert m[f"reach_time_{axis}"] == pytest.approx(out.t[k], abs=1e-12)
+        assert m[f"e_reach_{axis}"] == abs(traj[k, COL[f"e_{axis}"]])
