@@ -17,11 +17,10 @@ import sys
 import tempfile
 import time
 
-
 from stratoship import MetricsOnly, scenario_preset, simulate
+from stratoship.params import AirshipParams
 from stratoship.reference import simulate_reference
 from stratoship.simulate import draw_plants
-from stratoship.params import AirshipParams
 
 
 def best_of(fn: object, repeat: int) -> float:

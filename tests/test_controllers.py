@@ -317,7 +317,8 @@ def test_fls_f_hat_does_not_follow_f_with_the_papers_sign() -> None:
     traj, status = _fls_run(FuzzyApproximator())
     assert status == 0
     rel = _f_hat_tracking(traj)
-    assert rel[0] > 1.0 and rel[1] > 1.0, rel
+    assert rel[0] > 1.0, rel
+    assert rel[1] > 1.0, rel
 
 
 def test_fls_f_hat_follows_the_true_f_with_a_boundary_layer() -> None:
@@ -331,9 +332,7 @@ def test_fls_f_hat_follows_the_true_f_with_a_boundary_layer() -> None:
     """
     nominal = preset("table1")
     plant = nominal.perturbed(np.random.default_rng(2019), 0.15)
-    law = FLSFTSMC(
-        fls=FuzzyApproximator(n_rules=8, gamma_W=10.0), boundary_layer=(5.0, 5.0, 0.05)
-    )
+    law = FLSFTSMC(fls=FuzzyApproximator(n_rules=8, gamma_W=10.0), boundary_layer=(5.0, 5.0, 0.05))
     out = run_batch(
         plant=[plant], nominal=nominal, controller=law, aero=DefaultAero(),
         disturbance=yang2019_disturbance(), eta0=ETA0, nu0=NU0, eta_d=ETA_D, rho=RHO_20KM,
@@ -350,5 +349,7 @@ def test_fls_f_hat_follows_the_true_f_with_a_boundary_layer() -> None:
         )[0, 1]
         for a in ("x", "y")
     ]
-    assert rel[0] < 0.3 and rel[1] < 0.75, rel
-    assert corr[0] > 0.95 and corr[1] > 0.8, corr
+    assert rel[0] < 0.3, rel
+    assert rel[1] < 0.75, rel
+    assert corr[0] > 0.95, corr
+    assert corr[1] > 0.8, corr

@@ -150,13 +150,13 @@ def _prepare_out(out: Path) -> None:
 
 
 def _finite_or_none(value: object) -> object:
-    if isinstance(value, float) and value != value or value in (float("inf"), float("-inf")):
+    if (isinstance(value, float) and value != value) or value in (float("inf"), float("-inf")):
         return None
     return value
 
 
 def _offending_value(exc: click_exc.BadParameter, args: list[str]) -> str:
-    """", got 'VALUE'" for the command-line value a bad parameter came from, if found."""
+    """ ", got 'VALUE'" for the command-line value a bad parameter came from, if found."""
     opts = getattr(exc.param, "opts", None) or []
     for i, token in enumerate(args):
         for opt in opts:

@@ -356,7 +356,7 @@ def _run(
             for i in range(3):
                 a[i], s_v[i] = smc_axis(e[i], ed[i], gains[i], gains[3 + i], gains[6 + i],
                                         gains[11 + i])  # fmt: skip
-        elif kind == KIND_NTSMC or kind == KIND_FLS_FTSMC:
+        elif kind in (KIND_NTSMC, KIND_FLS_FTSMC):
             for i in range(3):
                 a[i], s_v[i] = ntsmc_axis(e[i], ed[i], gains[i], gains[3 + i], p_int, q_int,
                                           gains[11 + i])  # fmt: skip
@@ -424,9 +424,9 @@ def _run(
                 if sgn == 0.0 or sgn != s_sign0[i]:
                     met[_M_REACH + i] = t
                     met[_M_EREACH + i] = abs(e[i])
-            if (not math.isnan(met[_M_REACH + i])) and math.isnan(met[_M_ZERO + i]):
-                if abs(e[i]) <= tol[i]:
-                    met[_M_ZERO + i] = t
+            reached = not math.isnan(met[_M_REACH + i])
+            if reached and math.isnan(met[_M_ZERO + i]) and abs(e[i]) <= tol[i]:
+                met[_M_ZERO + i] = t
             ae = abs(e[i])
             if k < n_steps:
                 met[_M_IAE + i] += ae * dt
@@ -591,7 +591,9 @@ def _as_rows(name: str, value: npt.ArrayLike, n_runs: int, width: int) -> FloatA
     if arr.ndim == 1:
         arr = np.broadcast_to(arr, (n_runs, arr.shape[0]))
     if arr.shape != (n_runs, width):
-        raise ValueError(f"{name} must have shape ({width},) or ({n_runs}, {width}), got {arr.shape}")
+        raise ValueError(
+            f"{name} must have shape ({width},) or ({n_runs}, {width}), got {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist() if arr.size <= 12 else '...'}")
     return np.ascontiguousarray(arr)
@@ -672,7 +674,9 @@ def run_batch(
     else:
         plant_arr = np.asarray(plant, dtype=np.float64)
     if plant_arr.ndim != 2 or plant_arr.shape[1] != len(PARAM_NAMES) or plant_arr.shape[0] < 1:
-        raise ValueError(f"plant must have shape (n_runs, {len(PARAM_NAMES)}), got {plant_arr.shape}")
+        raise ValueError(
+            f"plant must have shape (n_runs, {len(PARAM_NAMES)}), got {plant_arr.shape}"
+        )
     n_runs = plant_arr.shape[0]
     eta0_a = _as_rows("initial.eta", eta0, n_runs, 3)
     nu0_a = _as_rows("initial.nu", nu0, n_runs, 3)

@@ -80,9 +80,7 @@ class AirshipParams:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise TypeError(
-                    f"AirshipParams.{f.name} must be a real number, got {value!r}"
-                )
+                raise TypeError(f"AirshipParams.{f.name} must be a real number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"AirshipParams.{f.name} must be finite, got {value!r}")
             object.__setattr__(self, f.name, float(value))
@@ -91,9 +89,7 @@ class AirshipParams:
                 raise ValueError(f"AirshipParams.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("m_u", "m_v", "I_r"):
             if getattr(self, name) < 0.0:
-                raise ValueError(
-                    f"AirshipParams.{name} must be >= 0, got {getattr(self, name)!r}"
-                )
+                raise ValueError(f"AirshipParams.{name} must be >= 0, got {getattr(self, name)!r}")
         eigenvalues = np.linalg.eigvalsh(self.mass_matrix())
         if eigenvalues[0] <= 0.0:
             raise ValueError(
@@ -169,12 +165,26 @@ class AirshipParams:
 PRESETS: Final[dict[str, AirshipParams]] = {
     # Table 1 of Yang (2019), as printed.
     "table1": AirshipParams(
-        m=9.07e3, m_u=1.12e3, m_v=7.24e3, I_z=18.76e8, I_r=9.1, x_G=0.0, y_G=0.0, z_G=10.0,
+        m=9.07e3,
+        m_u=1.12e3,
+        m_v=7.24e3,
+        I_z=18.76e8,
+        I_r=9.1,
+        x_G=0.0,
+        y_G=0.0,
+        z_G=10.0,
         K=1.03e5,
     ),
     # Table 1 with a physically plausible yaw inertia (docs/model.md).
     "plausible": AirshipParams(
-        m=9.07e3, m_u=1.12e3, m_v=7.24e3, I_z=1.876e7, I_r=9.1e6, x_G=0.0, y_G=0.0, z_G=10.0,
+        m=9.07e3,
+        m_u=1.12e3,
+        m_v=7.24e3,
+        I_z=1.876e7,
+        I_r=9.1e6,
+        x_G=0.0,
+        y_G=0.0,
+        z_G=10.0,
         K=1.03e5,
     ),
 }
@@ -191,6 +201,4 @@ def preset(name: str) -> AirshipParams:
     try:
         return PRESETS[name]
     except KeyError:
-        raise ValueError(
-            f"plant.preset must be one of {sorted(PRESETS)}, got {name!r}"
-        ) from None
+        raise ValueError(f"plant.preset must be one of {sorted(PRESETS)}, got {name!r}") from None

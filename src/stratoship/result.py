@@ -244,4 +244,3 @@ def _json_safe(record: Mapping[str, Any]) -> dict[str, Any]:
     return {
         k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in record.items()
     }
-

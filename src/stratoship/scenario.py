@@ -474,10 +474,12 @@ class Scenario:
             controller=c.name,
             laws=laws,
             disturbance=Disturbance(
-                tuple(DisturbanceTerm(t.axis, t.amplitude, t.omega, t.phase)
-                      for t in f.disturbance.terms),
+                tuple(
+                    DisturbanceTerm(t.axis, t.amplitude, t.omega, t.phase)
+                    for t in f.disturbance.terms
+                ),
                 scale=f.disturbance.scale,
-            ),  # fmt: skip
+            ),
             wind=(f.wind.velocity[0], f.wind.velocity[1]),
         )
 

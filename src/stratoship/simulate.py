@@ -13,9 +13,7 @@ from stratoship.scenario import Scenario
 __all__ = ["draw_plants", "simulate"]
 
 
-def draw_plants(
-    scenario: Scenario, *, runs: int, seed: int, nominal: bool = False
-) -> np.ndarray:
+def draw_plants(scenario: Scenario, *, runs: int, seed: int, nominal: bool = False) -> np.ndarray:
     """The true airship of each run: the nominal parameters with the scenario's uncertainty.
 
     Run ``i`` draws from the ``i``-th child of ``SeedSequence(seed)``, so a run is the
@@ -45,7 +43,10 @@ def draw_plants(
         return np.tile(base.to_array(), (runs, 1))
     children = np.random.SeedSequence(seed).spawn(runs)
     return np.array(
-        [base.perturbed(np.random.default_rng(c), scenario.uncertainty).to_array() for c in children]
+        [
+            base.perturbed(np.random.default_rng(c), scenario.uncertainty).to_array()
+            for c in children
+        ]
     )
 
 

@@ -127,7 +127,9 @@ class NoControl(Controller):
         return {}
 
 
-def diag3(field: str, value: float | Sequence[float], *, positive: bool = True) -> tuple[float, ...]:
+def diag3(
+    field: str, value: float | Sequence[float], *, positive: bool = True
+) -> tuple[float, ...]:
     """Validate a diagonal gain given as a scalar or three values.
 
     Parameters
@@ -148,7 +150,9 @@ def diag3(field: str, value: float | Sequence[float], *, positive: bool = True) 
     ValueError
         On a wrong length, a non-finite value or a violated bound.
     """
-    if isinstance(value, int | float) and not isinstance(value, bool):
+    if isinstance(value, bool):
+        raise ValueError(f"{field} must be a number or 3 numbers, got {value!r}")
+    if isinstance(value, int | float):
         values: tuple[float, ...] = (float(value),) * 3
     else:
         try:
@@ -171,15 +175,15 @@ def sig(x: float, k: float) -> float:
     Exact at zero (returns 0.0) and sign-correct for negative ``x``.
     """
     if x > 0.0:
-        return x**k
+        return float(x**k)
     if x < 0.0:
-        return -((-x) ** k)
+        return -float((-x) ** k)
     return 0.0
 
 
 @njit(cache=True, inline="always")
 def switch(s: float, phi: float) -> float:
-    """The switching function: ``sign(s)`` if ``phi == 0``, else the boundary layer ``sat(s/phi)``."""
+    """The switching function: ``sign(s)`` if ``phi == 0``, else the boundary layer sat(s/phi)."""
     if phi > 0.0:
         z = s / phi
         if z > 1.0:

@@ -59,9 +59,7 @@ class FLSFTSMC(Controller):
         inertia: Inertia = "nominal",
     ) -> None:
         if inertia not in ("nominal", "identity"):
-            raise ValueError(
-                f"controller.inertia must be 'nominal' or 'identity', got {inertia!r}"
-            )
+            raise ValueError(f"controller.inertia must be 'nominal' or 'identity', got {inertia!r}")
         approximator = FuzzyApproximator() if fls is None else fls
         _check_inputs(approximator.n_inputs)
         object.__setattr__(

@@ -147,8 +147,8 @@ class FuzzyApproximator:
         logits = -d
         logits -= logits.max(axis=1, keepdims=True)
         w = np.exp(logits)
-        xi = w / w.sum(axis=1, keepdims=True)
-        return xi[0] if single else xi
+        xi: FloatArray = w / w.sum(axis=1, keepdims=True)
+        return np.asarray(xi[0] if single else xi, dtype=np.float64)
 
     def fit(self, x: npt.ArrayLike, y: npt.ArrayLike, *, ridge: float = 1e-9) -> FloatArray:
         """Least-squares weights Theta* of (31) for samples of a target function (offline).

@@ -168,6 +168,8 @@ def finite_time(e_reach: float, lam: float, p: int, q: int) -> float:
     float
         Seconds.
     """
-    return p / (p - q) * lam ** (-q / p) * abs(e_reach) ** (1.0 - q / p) if math.isfinite(
-        e_reach
-    ) else math.nan
+    return (
+        p / (p - q) * lam ** (-q / p) * abs(e_reach) ** (1.0 - q / p)
+        if math.isfinite(e_reach)
+        else math.nan
+    )

@@ -76,9 +76,7 @@ class AeroModel:
 
     name: ClassVar[str] = ""
 
-    def coefficients(
-        self, beta: npt.ArrayLike
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def coefficients(self, beta: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``(C_X, C_Y, C_n)`` at sideslip angles ``beta`` (rad), each of beta's shape."""
         raise NotImplementedError
 
@@ -274,7 +272,7 @@ def aero_forces(
     beta = math.atan2(v_r, u_r)
     n = table.shape[1]
     pos = (beta + math.pi) / (2.0 * math.pi) * (n - 1)
-    k = min(max(int(math.floor(pos)), 0), n - 2)
+    k = min(max(math.floor(pos), 0), n - 2)
     w = pos - k
     c_x = (1.0 - w) * table[0, k] + w * table[0, k + 1]
     c_y = (1.0 - w) * table[1, k] + w * table[1, k + 1]

@@ -22,7 +22,7 @@ from numba import njit
 
 from stratoship.model.aero import aero_forces
 
-__all__ = ["coriolis", "mass_matrix_inverse", "nu_dot", "n_vector"]
+__all__ = ["coriolis", "mass_matrix_inverse", "n_vector", "nu_dot"]
 
 FloatArray = npt.NDArray[np.float64]
 
