@@ -369,6 +369,14 @@ def test_law_error_names_its_section(path: str, value: Any, field: str) -> None:
     assert field in message, message
 
 
+@pytest.mark.parametrize("law", ["ntsmc", "fls-ftsmc"])
+def test_exponent_ratio_error_names_both_keys_of_its_section(law: str) -> None:
+    message = _error_of(_set(_base(), f"controller/{law}/p", 7))
+    assert f"controller.{law}.p" in message, message
+    assert f"controller.{law}.q" in message, message
+    assert "p=7, q=3" in message, message
+
+
 def test_gain_of_wrong_length_reads_as_such() -> None:
     # Gain = number | 3 numbers: the message must not report pydantic's union branch.
     message = _error_of(_set(_base(), "controller/smc/rho", [1.0, 2.0]))

@@ -448,7 +448,7 @@ class Scenario:
             except ValueError as exc:
                 # "controller.p must ..." -> "controller.ntsmc.p must ..."
                 raise ScenarioError(
-                    str(exc).replace("controller.", f"controller.{name}.", 1)
+                    str(exc).replace("controller.", f"controller.{name}.")
                 ) from None
         sim = f.simulation
         return cls(

@@ -1198,7 +1198,7 @@ SENSITIVITY_FACTORS: Final[dict[str, tuple[float, ...]]] = {
     "alpha": (0.4, 1.0, 2.0, 4.0),
     "n_rules": (0.5, 1.0, 2.0, 4.0),
     "width": (0.5, 1.0, 2.0),
-    "gamma_W": (0.25, 1.0, 4.0),
+    "gamma_W": (1e-6, 0.25, 1.0, 4.0),  # 1e-6: the adaptation practically off, f_hat ~ 0
     "beta_W": (0.1, 1.0, 10.0),
 }
 
