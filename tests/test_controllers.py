@@ -126,7 +126,9 @@ def test_basis_never_0_over_0_and_is_a_partition_of_unity(
     assert abs(xi.sum() - 1.0) <= 1e-12
     xi_kernel = _kernel_basis(fls, x)
     assert abs(xi_kernel.sum() - 1.0) <= 1e-12
-    np.testing.assert_allclose(xi_kernel, xi, rtol=1e-10, atol=1e-15)
+    # squared distances reach ~1e7 at distance 1e3: summation order (kernel vs NumPy) moves
+    # them by ~1e7 * 16 eps ~ 4e-8 absolute, hence relative in exp(-d): rtol 1e-7 there
+    np.testing.assert_allclose(xi_kernel, xi, rtol=1e-10 if distance < 1e3 else 1e-7, atol=1e-15)
     if distance == 1e3:
         # the naive product form does underflow there: the test is not vacuous
         z = x / np.array(DEFAULT_INPUT_SCALE)

@@ -1264,8 +1264,12 @@ def sensitivity(scenario: Scenario, *, seed: int = 0) -> list[dict[str, float | 
         alpha = tuple(a * factor for a in smc.alpha)
         law_smc = SMC(alpha=alpha, rho=smc.rho, gamma=smc.gamma, boundary_layer=smc.boundary_layer)
         runs.append(("smc", "alpha", _vec(alpha), factor == 1.0, law_smc))
-    base = {"n_rules": fls.fls.n_rules, "width": fls.fls.width, "gamma_W": fls.fls.gamma_W,
-            "beta_W": fls.fls.beta_W}  # fmt: skip
+    base = {
+        "n_rules": fls.fls.n_rules,
+        "width": fls.fls.width,
+        "gamma_W": fls.fls.gamma_W,
+        "beta_W": fls.fls.beta_W,
+    }
     for i, (name, value0) in enumerate(base.items()):
         for factor in SENSITIVITY_FACTORS[name]:
             if factor == 1.0 and i > 0:
@@ -1275,8 +1279,10 @@ def sensitivity(scenario: Scenario, *, seed: int = 0) -> list[dict[str, float | 
             )
             variant = _fls_variant(fls, changes={name: float(value)})
             runs.append(("fls-ftsmc", name, _fmt(float(value)), factor == 1.0, variant))
-    runs.append(("fls-ftsmc", "inertia", "identity (M_bar = I)", fls.inertia == "identity",
-                 _fls_variant(fls, inertia="identity")))  # fmt: skip
+    literal = _fls_variant(fls, inertia="identity")
+    runs.append(
+        ("fls-ftsmc", "inertia", "identity (M_bar = I)", fls.inertia == "identity", literal)
+    )
     rows: list[dict[str, float | str]] = []
     for law_name, parameter, value_text, is_base, law in runs:
         result = simulate(scenario, controller=law, runs=1, seed=seed)[0]
@@ -1405,19 +1411,9 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
         if law == "fls-ftsmc":
             metrics.update(fls_approximation(t, data))
         cmp[law] = metrics
-        online[law] = json.loads(json_path.read_text(encoding="utf-8"))
-    consistency = max(
-        _max_rel_diff(
-            cmp[law],
-            {
-                k: (math.nan if v is None else float(v))
-                for k, v in online[law].items()
-                if k in METRIC_NAMES
-            },
-            METRIC_NAMES,
-        )
-        for law in LAWS
-    )
+        record = json.loads(json_path.read_text(encoding="utf-8"))
+        online[law] = {k: math.nan if record[k] is None else float(record[k]) for k in METRIC_NAMES}
+    consistency = max(_max_rel_diff(cmp[law], online[law], METRIC_NAMES) for law in LAWS)
 
     # 2. figures
     written += _figures(results, scenario, out)
@@ -1429,8 +1425,8 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
         cmp[law].update({k: math.nan for k in fls_names})
     rows = [*METRIC_NAMES, *DERIVED_NAMES, *analysis_names, *fls_names]
     comparison_csv, comparison_md = out / "comparison.csv", out / "comparison.md"
-    _write_table(comparison_csv, comparison_md, rows, cmp,
-                 f"Yang (2019) Section 4, run 0 of seed {seed}: the three laws")  # fmt: skip
+    title = f"Yang (2019) Section 4, run 0 of seed {seed}: the three laws"
+    _write_table(comparison_csv, comparison_md, rows, cmp, title)
     written += [comparison_csv, comparison_md]
 
     # 4. Monte Carlo robustness
@@ -1457,8 +1453,8 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
 
     # 5. sensitivity of run 0 to the values the paper does not give (documentation only)
     sensitivity_csv, sensitivity_md = out / "sensitivity.csv", out / "sensitivity.md"
-    _write_sensitivity(sensitivity_csv, sensitivity_md, sensitivity(scenario, seed=seed),
-                       f"One-at-a-time sensitivity of run 0 (seed {seed})")  # fmt: skip
+    title = f"One-at-a-time sensitivity of run 0 (seed {seed})"
+    _write_sensitivity(sensitivity_csv, sensitivity_md, sensitivity(scenario, seed=seed), title)
     written += [sensitivity_csv, sensitivity_md]
 
     # 6. the report, from the tables as saved
