@@ -101,7 +101,8 @@ def simulate(
         save=save,
     )
     metrics = {name: out.metrics[:, j].copy() for j, name in enumerate(METRIC_NAMES)}
-    metrics.update({k: np.asarray(v, dtype=np.float64) for k, v in derived(metrics, law).items()})
+    extra = derived(metrics, law, tolerances=scenario.tolerances)
+    metrics.update({k: np.asarray(v, dtype=np.float64) for k, v in extra.items()})
     return BatchResult(
         t=out.t,
         trajectories=out.trajectories,
