@@ -12,11 +12,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-
-try:  # typer >= 0.29 vendors click as typer._click
-    from typer._click import exceptions as click_exc
-except ImportError:  # pragma: no cover - older typer runs on click itself
-    from click import exceptions as click_exc  # type: ignore[no-redef]
+from typer._click import exceptions as click_exc  # typer >= 0.29 vendors click
 
 from stratoship.control import CONTROLLERS
 from stratoship.scenario import PRESET_NAMES, Scenario, ScenarioError, scenario_preset
