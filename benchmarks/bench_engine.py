@@ -18,6 +18,7 @@ import tempfile
 import time
 
 from stratoship import MetricsOnly, scenario_preset, simulate
+from stratoship.engine import Trajectories, run_batch
 from stratoship.params import AirshipParams
 from stratoship.reference import simulate_reference
 from stratoship.simulate import draw_plants
@@ -46,9 +47,18 @@ def main() -> None:
     t0 = time.perf_counter()
     simulate(sc, controller=args.controller)
     print(f"first call (compile or load cache): {time.perf_counter() - t0:.2f} s")
-    one = best_of(lambda: simulate(sc, controller=args.controller), 5)
-
     plant = AirshipParams.from_array(draw_plants(sc, runs=1, seed=0)[0])
+
+    def engine_run() -> None:
+        run_batch(
+            plant=[plant], nominal=sc.params, controller=law, aero=sc.aero,
+            disturbance=sc.disturbance, eta0=sc.eta0, nu0=sc.nu0, eta_d=sc.eta_d, rho=sc.rho,
+            duration=sc.duration, dt=sc.dt, substeps=sc.substeps, wind=sc.wind,
+            limits=sc.limits, tolerances=sc.tolerances, save=Trajectories(),
+        )  # fmt: skip
+
+    one = best_of(engine_run, 7)
+    whole = best_of(lambda: simulate(sc, controller=args.controller), 5)
     t0 = time.perf_counter()
     simulate_reference(
         plant=plant, nominal=sc.params, controller=law, aero=sc.aero,
@@ -56,7 +66,8 @@ def main() -> None:
         duration=sc.duration, dt=sc.dt,
     )  # fmt: skip
     ref = time.perf_counter() - t0
-    print(f"one run, compiled engine : {one * 1e3:8.2f} ms")
+    print(f"one run, compiled engine : {one * 1e3:8.2f} ms (every sample of every signal kept)")
+    print(f"one run, simulate()      : {whole * 1e3:8.2f} ms (engine + derived metrics + result)")
     print(f"one run, NumPy reference : {ref * 1e3:8.1f} ms")
     print(f"ratio reference/compiled : {ref / one:8.0f} x")
 

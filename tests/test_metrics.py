@@ -21,12 +21,14 @@ from stratoship.model.aero import DefaultAero
 from stratoship.params import preset
 
 # Metrics that pick a sample (times, indices, sampled values): the kernel and the NumPy
-# reference must agree exactly. The others are sums, equal up to summation order.
+# reference must agree exactly. The others are sums, equal up to summation order; the peak
+# speed sqrt(u^2 + v^2) is computed with a fused multiply-add in the kernel (one rounding
+# fewer), so it agrees to a few ulp.
 EXACT = {
     "settling_time",
     *(f"{fam}_{ax}" for fam in ("reach_time", "e_reach", "zero_time", "final_e")
       for ax in ("x", "y", "psi")),
-    "peak_speed", "peak_tau_u", "peak_tau_v", "peak_tau_r",
+    "peak_tau_u", "peak_tau_v", "peak_tau_r",
 }  # fmt: skip
 REL_SUMS = 1e-9
 

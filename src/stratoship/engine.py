@@ -13,6 +13,11 @@ one. Per run and per controller sample ``t_k = k dt``, k = 0..n:
 
 A run whose state becomes non-finite, or exceeds the divergence limits, stops with a status
 and leaves NaN in the rest of its rows; the other runs are unaffected.
+
+Speed: tau_d(t) is the same for every run, so it is tabulated once per batch at the RK4
+stage times; the per-run loop is compiled with floating-point contraction (fused
+multiply-add) allowed, which changes results by rounding only (one rounding fewer per
+``a * b + c``) and never reorders sums. NaN and infinity keep their IEEE meaning.
 """
 
 from __future__ import annotations
@@ -267,6 +272,28 @@ def _plant_derivative(
 
 
 @njit(cache=True)
+def _disturbance_table(dist: FloatArray, dt: float, n_steps: int, substeps: int) -> FloatArray:
+    """tau_d at every RK4 stage time of the horizon, shape (2 n_steps substeps + 1, 3).
+
+    Row ``2 g`` is the start of RK4 step ``g = k substeps + sub``, row ``2 g + 1`` its
+    midpoint and row ``2 g + 2`` its end (the next step's start). The disturbance is the same
+    for every run of a batch, so it is evaluated once per batch, not once per run.
+    """
+    h = dt / substeps
+    hh = 0.5 * h
+    tab = np.empty((2 * n_steps * substeps + 1, 3))
+    tab[0, 0], tab[0, 1], tab[0, 2] = disturbance_force(0.0, dist)
+    for k in range(n_steps):
+        t = k * dt
+        for sub in range(substeps):
+            ts = t + sub * h
+            g = 2 * (k * substeps + sub)
+            tab[g + 1, 0], tab[g + 1, 1], tab[g + 1, 2] = disturbance_force(ts + hh, dist)
+            tab[g + 2, 0], tab[g + 2, 1], tab[g + 2, 2] = disturbance_force(ts + h, dist)
+    return tab
+
+
+@njit(cache=True, fastmath={"contract"})
 def _run(
     state: FloatArray,
     eta_d: FloatArray,
@@ -277,7 +304,7 @@ def _run(
     aero_kind: int,
     aero_c: FloatArray,
     aero_table: FloatArray,
-    dist: FloatArray,
+    dist_tab: FloatArray,
     kind: int,
     gains: FloatArray,
     centres: FloatArray,
@@ -319,7 +346,7 @@ def _run(
     spsi = math.sin(psi)
     h = dt / substeps
     inv_dt = 1.0 / dt
-    d_u0, d_v0, d_r0 = disturbance_force(0.0, dist)
+    d_u0, d_v0, d_r0 = dist_tab[0, 0], dist_tab[0, 1], dist_tab[0, 2]
     for j in range(_N_MET):
         met[j] = 0.0
     for j in range(3):
@@ -472,10 +499,10 @@ def _run(
 
         # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
         for sub in range(substeps):
-            ts = t + sub * h
             hh = 0.5 * h
-            d_um, d_vm, d_rm = disturbance_force(ts + hh, dist)
-            d_u1, d_v1, d_r1 = disturbance_force(ts + h, dist)
+            g = 2 * (k * substeps + sub)
+            d_um, d_vm, d_rm = dist_tab[g + 1, 0], dist_tab[g + 1, 1], dist_tab[g + 1, 2]
+            d_u1, d_v1, d_r1 = dist_tab[g + 2, 0], dist_tab[g + 2, 1], dist_tab[g + 2, 2]
             if sub == 0:
                 d1 = k1
             else:
@@ -573,12 +600,13 @@ def _batch_kernel(
     status: npt.NDArray[np.int8],
     steps: npt.NDArray[np.int64],
 ) -> None:
+    dist_tab = _disturbance_table(dist, dt, n_steps, substeps)
     centres_T = np.ascontiguousarray(centres.T)
     inv_width_T = np.ascontiguousarray(inv_width.T)
     for n in prange(x0.shape[0]):
         theta = np.ascontiguousarray(theta0.T)
         st, done = _run(
-            x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist,
+            x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
             kind, gains, centres_T, inv_width_T, in_scale, theta, dt, n_steps, substeps, tau_max,
             max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
         )  # fmt: skip
