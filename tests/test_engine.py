@@ -25,6 +25,7 @@ from stratoship.engine import (
 from stratoship.model.aero import DefaultAero, NoAero
 from stratoship.params import AirshipParams, preset
 from stratoship.reference import simulate_reference
+from stratoship.scenario import scenario_preset
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -278,3 +279,30 @@ def test_reaching_time_metric_matches_the_logged_sliding_variable() -> None:
         k = int(flipped[0])
         assert m[f"reach_time_{axis}"] == pytest.approx(out.t[k], abs=1e-12)
         assert m[f"e_reach_{axis}"] == abs(traj[k, COL[f"e_{axis}"]])
+
+
+def test_run_batch_rejects_an_invalid_plant_row_by_index() -> None:
+    sc = scenario_preset("yang2019")
+    plants = np.tile(sc.params.to_array(), (3, 1))
+    plants[2, 0] = -5.0  # negative mass in run 2
+    with pytest.raises(ValueError, match=r"plant\[2\]: AirshipParams.m must be > 0, got -5.0"):
+        run_batch(
+            plant=plants, nominal=sc.params, controller=sc.law("smc"), aero=sc.aero,
+            disturbance=sc.disturbance, eta0=sc.eta0, nu0=sc.nu0, eta_d=sc.eta_d, rho=sc.rho,
+            duration=1.0, dt=0.01,
+        )  # fmt: skip
+
+
+def test_serial_kernel_equals_the_parallel_kernel_bitwise() -> None:
+    sc = scenario_preset("yang2019")
+    kwargs: dict[str, Any] = dict(
+        plant=np.array([p for p in np.tile(sc.params.to_array(), (3, 1))]) * [[1.0], [1.1], [0.9]],
+        nominal=sc.params, controller=sc.law("fls-ftsmc"), aero=sc.aero,
+        disturbance=sc.disturbance, eta0=sc.eta0, nu0=sc.nu0, eta_d=sc.eta_d, rho=sc.rho,
+        duration=5.0, dt=0.01,
+    )  # fmt: skip
+    a = run_batch(**kwargs, parallel=True)
+    b = run_batch(**kwargs, parallel=False)
+    np.testing.assert_array_equal(a.trajectories, b.trajectories)
+    np.testing.assert_array_equal(a.metrics, b.metrics)
+    np.testing.assert_array_equal(a.status, b.status)

@@ -600,6 +600,7 @@ def _batch_kernel(
     status: npt.NDArray[np.int8],
     steps: npt.NDArray[np.int64],
 ) -> None:
+    """Simulate every run of a batch, spread over the cores with ``prange``."""
     dist_tab = _disturbance_table(dist, dt, n_steps, substeps)
     centres_T = np.ascontiguousarray(centres.T)
     inv_width_T = np.ascontiguousarray(inv_width.T)
@@ -612,6 +613,66 @@ def _batch_kernel(
         )  # fmt: skip
         status[n] = st
         steps[n] = done
+
+
+@njit(cache=True, nogil=True)
+def _batch_kernel_serial(
+    x0: FloatArray,
+    eta_d: FloatArray,
+    plant: FloatArray,
+    p_hat: FloatArray,
+    rho: float,
+    wind: FloatArray,
+    aero_kind: int,
+    aero_c: FloatArray,
+    aero_table: FloatArray,
+    dist: FloatArray,
+    kind: int,
+    gains: FloatArray,
+    centres: FloatArray,
+    inv_width: FloatArray,
+    in_scale: FloatArray,
+    theta0: FloatArray,
+    dt: float,
+    n_steps: int,
+    substeps: int,
+    tau_max: FloatArray,
+    max_speed: float,
+    max_yaw_rate: float,
+    pos_tol: float,
+    yaw_tol: float,
+    every: int,
+    traj: FloatArray,
+    met: FloatArray,
+    status: npt.NDArray[np.int8],
+    steps: npt.NDArray[np.int64],
+) -> None:
+    """:func:`_batch_kernel` on one thread, without the GIL (for threaded task runners)."""
+    dist_tab = _disturbance_table(dist, dt, n_steps, substeps)
+    centres_T = np.ascontiguousarray(centres.T)
+    inv_width_T = np.ascontiguousarray(inv_width.T)
+    for n in range(x0.shape[0]):
+        theta = np.ascontiguousarray(theta0.T)
+        st, done = _run(
+            x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
+            kind, gains, centres_T, inv_width_T, in_scale, theta, dt, n_steps, substeps, tau_max,
+            max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
+        )  # fmt: skip
+        status[n] = st
+        steps[n] = done
+
+
+def _plausible_plants(p: FloatArray) -> npt.NDArray[np.bool_]:
+    """Vectorised :class:`AirshipParams` validity per row (bounds, M positive definite)."""
+    m, m_u, m_v, I_z, I_r, x_G, y_G, _, K = p.T
+    A = m + m_u
+    D = m + m_v
+    det = A * (D * (I_z + I_r) - (m * x_G) ** 2) - (m * y_G) ** 2 * D
+    ok: npt.NDArray[np.bool_] = (
+        np.all(np.isfinite(p), axis=1) & (m > 0.0) & (I_z > 0.0) & (K > 0.0)
+        & (m_u >= 0.0) & (m_v >= 0.0) & (I_r >= 0.0) & (det > 0.0)
+    )  # fmt: skip
+    return ok
 
 
 def _as_rows(name: str, value: npt.ArrayLike, n_runs: int, width: int) -> FloatArray:
@@ -645,6 +706,7 @@ def run_batch(
     limits: Limits | None = None,
     tolerances: Tolerances | None = None,
     save: SavePolicy | None = None,
+    parallel: bool = True,
 ) -> BatchArrays:
     """Simulate a batch of closed-loop runs in the compiled kernel.
 
@@ -678,6 +740,10 @@ def run_batch(
         Settling tolerances.
     save : SavePolicy, optional
         :class:`Trajectories` (default, every sample) or :class:`MetricsOnly`.
+    parallel : bool
+        Spread the runs over all cores (default); ``False`` runs them on the calling thread
+        with the GIL released (for task runners such as Dask that own the cores). The
+        results are the same bit for bit.
 
     Returns
     -------
@@ -706,6 +772,11 @@ def run_batch(
             f"plant must have shape (n_runs, {len(PARAM_NAMES)}), got {plant_arr.shape}"
         )
     n_runs = plant_arr.shape[0]
+    for n in np.flatnonzero(~_plausible_plants(plant_arr)):
+        try:  # the exact check, for its message
+            AirshipParams.from_array(plant_arr[n])
+        except ValueError as exc:
+            raise ValueError(f"plant[{n}]: {exc}") from None
     eta0_a = _as_rows("initial.eta", eta0, n_runs, 3)
     nu0_a = _as_rows("initial.nu", nu0, n_runs, 3)
     eta_d_a = _as_rows("target.eta", eta_d, n_runs, 3)
@@ -718,7 +789,8 @@ def run_batch(
     met = np.empty((n_runs, _N_MET))
     status = np.empty(n_runs, dtype=np.int8)
     steps = np.empty(n_runs, dtype=np.int64)
-    _batch_kernel(
+    kernel = _batch_kernel if parallel else _batch_kernel_serial
+    kernel(
         x0, eta_d_a, np.ascontiguousarray(plant_arr), nominal.to_array(), float(rho),
         np.array(wind, dtype=np.float64), aero_pack.kind, aero_pack.coefficients,
         np.ascontiguousarray(aero_pack.table), disturbance.pack(), pack.kind, pack.gains,

@@ -36,6 +36,7 @@ from stratoship.disturbances import Disturbance, DisturbanceTerm, yang2019_distu
 from stratoship.engine import Limits, Tolerances
 from stratoship.model.aero import AeroModel, DefaultAero, NoAero
 from stratoship.params import PARAM_NAMES, AirshipParams, preset
+from stratoship.uncertainty import Dispersion, ParameterDistribution, UncertaintyModel
 
 __all__ = ["PRESET_NAMES", "Scenario", "ScenarioError", "scenario_preset"]
 
@@ -159,6 +160,28 @@ class _Wind(_Section):
     velocity: Vec2 = Field(default_factory=lambda: [0.0, 0.0])
 
 
+class _ParameterDistribution(_Section):
+    distribution: Literal["uniform", "normal", "fixed"]
+    fraction: Num | None = None
+
+
+class _InitialDispersion(_Section):
+    distribution: Literal["none", "uniform", "normal"] = "none"
+    eta: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    nu: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+class _TargetDispersion(_Section):
+    distribution: Literal["none", "uniform", "normal"] = "none"
+    eta: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+class _Uncertainty(_Section):
+    parameters: dict[str, _ParameterDistribution] = Field(default_factory=dict)
+    initial: _InitialDispersion = Field(default_factory=_InitialDispersion)
+    target: _TargetDispersion = Field(default_factory=_TargetDispersion)
+
+
 class _ScenarioFile(_Section):
     name: str
     description: str = ""
@@ -172,6 +195,7 @@ class _ScenarioFile(_Section):
     actuators: _Actuators = Field(default_factory=_Actuators)
     metrics: _Metrics = Field(default_factory=_Metrics)
     wind: _Wind = Field(default_factory=_Wind)
+    uncertainty: _Uncertainty = Field(default_factory=_Uncertainty)
 
 
 def _is_key(part: object) -> bool:
@@ -220,7 +244,8 @@ class Scenario:
     overrides : tuple of (str, float)
         Parameters replacing the preset's values.
     uncertainty : float
-        Half-width of the uniform relative error on every parameter, in [0, 1).
+        Half-width of the uniform relative error on every parameter that
+        ``uncertainty_model`` does not list, in [0, 1).
     altitude : float
         Geometric altitude, m (sets the air density, US 1976).
     aero : AeroModel
@@ -237,6 +262,9 @@ class Scenario:
     disturbance : Disturbance
     wind : tuple of 2 floats
         Constant earth-frame wind, m/s.
+    uncertainty_model : UncertaintyModel
+        Per-parameter distributions and dispersions of the initial state and target
+        (the file's ``[uncertainty]`` section; default: none beyond ``uncertainty``).
     """
 
     name: str
@@ -258,6 +286,7 @@ class Scenario:
     laws: dict[str, Controller] = field(default_factory=dict)
     disturbance: Disturbance = field(default_factory=Disturbance)
     wind: tuple[float, float] = (0.0, 0.0)
+    uncertainty_model: UncertaintyModel = field(default_factory=UncertaintyModel)
 
     def __post_init__(self) -> None:
         for fname in ("eta0", "nu0", "eta_d"):
@@ -390,7 +419,9 @@ class Scenario:
             "actuators": {"tau_max": list(self.limits.tau_max)},
             "metrics": {"position_tol": self.tolerances.position, "yaw_tol": self.tolerances.yaw},
             "wind": {"velocity": list(self.wind)},
-        }
+            **({} if self.uncertainty_model.is_default else
+               {"uncertainty": _uncertainty_dict(self.uncertainty_model)}),
+        }  # fmt: skip
 
     def to_toml(self) -> str:
         """The scenario as TOML text that :meth:`from_toml` reads back unchanged."""
@@ -481,6 +512,7 @@ class Scenario:
                 scale=f.disturbance.scale,
             ),
             wind=(f.wind.velocity[0], f.wind.velocity[1]),
+            uncertainty_model=_uncertainty_model(f.uncertainty),
         )
 
     @classmethod
@@ -510,6 +542,58 @@ class Scenario:
 
 def _vec3(values: list[float]) -> tuple[float, float, float]:
     return float(values[0]), float(values[1]), float(values[2])
+
+
+def _uncertainty_model(u: _Uncertainty) -> UncertaintyModel:
+    parameters: dict[str, ParameterDistribution] = {}
+    for name, d in u.parameters.items():
+        if d.distribution == "fixed":
+            if d.fraction is not None:
+                raise ScenarioError(
+                    f"uncertainty.parameters.{name}.fraction is not used by a 'fixed' "
+                    f"distribution, got {d.fraction!r}"
+                )
+            parameters[name] = ParameterDistribution("fixed", 0.0)
+        elif d.fraction is None:
+            raise ScenarioError(
+                f"uncertainty.parameters.{name}.fraction is required for a "
+                f"{d.distribution!r} distribution"
+            )
+        else:
+            parameters[name] = ParameterDistribution(d.distribution, d.fraction)
+    return UncertaintyModel(
+        parameters=parameters,
+        initial_eta=Dispersion(u.initial.distribution, _vec3(u.initial.eta)),
+        initial_nu=Dispersion(u.initial.distribution, _vec3(u.initial.nu)),
+        target_eta=Dispersion(u.target.distribution, _vec3(u.target.eta)),
+    )
+
+
+def _uncertainty_dict(model: UncertaintyModel) -> dict[str, Any]:
+    params: dict[str, Any] = {}
+    for name, d in model.parameters.items():
+        params[name] = (
+            {"distribution": "fixed"}
+            if d.distribution == "fixed"
+            else {"distribution": d.distribution, "fraction": d.fraction}
+        )
+    if model.initial_eta.distribution != model.initial_nu.distribution:
+        raise ScenarioError(
+            "uncertainty.initial: the file form has one distribution for eta and nu, got "
+            f"{model.initial_eta.distribution!r} and {model.initial_nu.distribution!r}"
+        )
+    return {
+        "parameters": params,
+        "initial": {
+            "distribution": model.initial_eta.distribution,
+            "eta": list(model.initial_eta.scale),
+            "nu": list(model.initial_nu.scale),
+        },
+        "target": {
+            "distribution": model.target_eta.distribution,
+            "eta": list(model.target_eta.scale),
+        },
+    }
 
 
 def _yang2019(name: str, plant_preset: str) -> Scenario:

@@ -9,25 +9,41 @@ from stratoship.engine import METRIC_NAMES, SavePolicy, run_batch
 from stratoship.metrics import derived
 from stratoship.result import BatchResult
 from stratoship.scenario import Scenario
+from stratoship.uncertainty import Draws, draw_runs
 
-__all__ = ["draw_plants", "simulate"]
+__all__ = ["draw", "draw_plants", "simulate"]
 
 
-def draw_plants(scenario: Scenario, *, runs: int, seed: int, nominal: bool = False) -> np.ndarray:
-    """The true airship of each run: the nominal parameters with the scenario's uncertainty.
+def draw(
+    scenario: Scenario, *, seed: int, start: int = 0, stop: int, nominal: bool = False
+) -> Draws:
+    """Draw runs ``start .. stop - 1`` of a scenario: airship, initial state and target.
 
-    Run ``i`` draws from the ``i``-th child of ``SeedSequence(seed)``, so a run is the
-    same whatever the batch size.
+    Run ``i`` draws from the ``i``-th child of ``SeedSequence(seed)`` (see
+    :mod:`stratoship.uncertainty`), so a run is the same whatever the batch or chunk.
 
     Parameters
     ----------
     scenario : Scenario
-    runs : int
-        Number of runs (>= 1).
     seed : int
         Root seed (>= 0).
+    start, stop : int
+        Run indices, ``0 <= start < stop``.
     nominal : bool
-        If true, every run gets the nominal parameters (no uncertainty).
+        If true, every run gets the nominal values (no uncertainty, no dispersion).
+
+    Returns
+    -------
+    Draws
+    """
+    return draw_runs(
+        scenario.uncertainty_model, scenario.uncertainty, scenario.params, scenario.eta0,
+        scenario.nu0, scenario.eta_d, seed=seed, start=start, stop=stop, nominal_only=nominal,
+    )  # fmt: skip
+
+
+def draw_plants(scenario: Scenario, *, runs: int, seed: int, nominal: bool = False) -> np.ndarray:
+    """The true airship of each of runs ``0 .. runs - 1`` (see :func:`draw`).
 
     Returns
     -------
@@ -36,18 +52,7 @@ def draw_plants(scenario: Scenario, *, runs: int, seed: int, nominal: bool = Fal
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    base = scenario.params
-    if nominal or scenario.uncertainty == 0.0:
-        return np.tile(base.to_array(), (runs, 1))
-    children = np.random.SeedSequence(seed).spawn(runs)
-    return np.array(
-        [
-            base.perturbed(np.random.default_rng(c), scenario.uncertainty).to_array()
-            for c in children
-        ]
-    )
+    return draw(scenario, seed=seed, stop=runs, nominal=nominal).params
 
 
 def simulate(
@@ -69,9 +74,10 @@ def simulate(
     runs : int
         Batch size (>= 1); run ``i`` uses the ``i``-th spawned seed stream.
     seed : int
-        Root seed of the parameter draws.
+        Root seed of the draws (parameters, and the initial state and target if the
+        scenario disperses them).
     nominal : bool
-        Switch the parameter uncertainty off.
+        Switch the uncertainty off.
     save : SavePolicy, optional
         What to keep (default: every sample of every signal).
 
@@ -81,16 +87,18 @@ def simulate(
         ``result[0]`` is run 0 as a :class:`stratoship.result.SimulationResult`.
     """
     law = controller if isinstance(controller, Controller) else scenario.law(controller)
-    plants = draw_plants(scenario, runs=runs, seed=seed, nominal=nominal)
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
+    draws = draw(scenario, seed=seed, stop=runs, nominal=nominal)
     out = run_batch(
-        plant=plants,
+        plant=draws.params,
         nominal=scenario.params,
         controller=law,
         aero=scenario.aero,
         disturbance=scenario.disturbance,
-        eta0=scenario.eta0,
-        nu0=scenario.nu0,
-        eta_d=scenario.eta_d,
+        eta0=draws.eta0,
+        nu0=draws.nu0,
+        eta_d=draws.eta_d,
         rho=scenario.rho,
         duration=scenario.duration,
         dt=scenario.dt,
@@ -109,9 +117,9 @@ def simulate(
         metrics=metrics,
         status=out.status,
         steps=out.steps,
-        params=plants,
+        params=draws.params,
         controller=law.name,
-        eta0=np.tile(np.asarray(scenario.eta0), (runs, 1)),
-        eta_d=np.tile(np.asarray(scenario.eta_d), (runs, 1)),
-        runs=np.arange(runs, dtype=np.int64),
+        eta0=draws.eta0,
+        eta_d=draws.eta_d,
+        runs=draws.runs,
     )
