@@ -136,6 +136,86 @@ def reproduce(
         typer.echo(str(path))
 
 
+@app.command()
+def campaign(
+    scenario: ScenarioOpt = "yang2019",
+    controllers: Annotated[
+        str,
+        typer.Option("--controllers", help="Comma-separated laws, each flies every airship."),
+    ] = "smc,ntsmc,fls-ftsmc",
+    runs: Annotated[int, typer.Option("--runs", help="Perturbed airships (>= 1).")] = 1000,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the draws (>= 0).")] = 0,
+    out: OutOpt = Path("campaign"),
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", help="Start a local Dask cluster of K worker processes."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Use the Dask cluster at ADDRESS (tcp://host:8786)."),
+    ] = None,
+    chunk_size: Annotated[
+        int | None,
+        typer.Option("--chunk-size", help="Runs per task (default: about 8 chunks, <= 1000)."),
+    ] = None,
+    save_trajectories: Annotated[
+        bool,
+        typer.Option("--save-trajectories", help="Keep decimated trajectories (NetCDF)."),
+    ] = False,
+    trajectory_every: Annotated[
+        float, typer.Option("--trajectory-every", help="Trajectory decimation interval, s.")
+    ] = 1.0,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", help="No progress bar, no summary line.")
+    ] = False,
+) -> None:
+    """Monte Carlo campaign: every controller flies the same N perturbed airships.
+
+    Writes OUT/runs/ (Parquet dataset), summary.csv, summary.md and plots/; resumes an
+    interrupted campaign and does nothing for a finished one.
+    """
+    from stratoship.campaign import (
+        CampaignError,
+        CampaignSpec,
+        DaskLocal,
+        DaskScheduler,
+        Executor,
+        InProcess,
+        run_campaign,
+    )
+
+    if workers is not None and scheduler is not None:
+        raise InputError(
+            f"--workers and --scheduler exclude each other, got {workers!r} and {scheduler!r}"
+        )
+    names = tuple(name.strip() for name in controllers.split(",") if name.strip())
+    sc = load_scenario(scenario)
+    try:
+        spec = CampaignSpec(
+            sc, names, runs=runs, seed=seed,
+            trajectory_every=trajectory_every if save_trajectories else None,
+        )  # fmt: skip
+        executor: Executor = (
+            DaskLocal(workers) if workers is not None
+            else DaskScheduler(scheduler) if scheduler is not None
+            else InProcess()
+        )  # fmt: skip
+        show = not quiet and sys.stdout.isatty()
+        outcome = run_campaign(spec, out, executor=executor, chunk_size=chunk_size, progress=show)
+    except CampaignError as exc:
+        raise InputError(str(exc)) from None
+    if quiet:
+        return
+    if outcome.simulated_runs == 0:
+        typer.echo(f"campaign in {out} is complete: nothing to do")
+        return
+    rate = outcome.run_steps / outcome.simulation_seconds if outcome.simulation_seconds else 0.0
+    typer.echo(
+        f"{outcome.simulated_runs} runs in {outcome.simulation_seconds:.1f} s "
+        f"({rate:.3g} run-steps/s) -> {out}/runs, {out}/summary.md, {out}/plots"
+    )
+
+
 def _prepare_out(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
