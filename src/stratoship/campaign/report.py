@@ -181,6 +181,7 @@ def write_report(spec: CampaignSpec, store: CampaignStore) -> list[Path]:
         for name in PARAM_NAMES
         if (d := model.distribution(name, spec.scenario.uncertainty)).distribution != "fixed"
         and d.fraction > 0.0
+        and nominal[name] != 0.0  # a zero nominal value (x_G, y_G) is never perturbed
     ]
     dispersed = [name for name in DISPERSED if table[name].nunique() > 1]
     if varied or dispersed:

@@ -361,8 +361,13 @@ def _write_netcdf(ds: xr.Dataset, path: Path) -> None:
 
 
 def default_chunk_size(runs: int) -> int:
-    """Runs per task: about eight chunks, at most 1,000 runs (memory) and at least one."""
-    return max(1, min(1000, math.ceil(runs / 8)))
+    """Runs per task: about eight chunks of 100 to 1,000 runs (fewer for a small campaign).
+
+    A chunk has a fixed cost (a Parquet part, the derived metrics, a kernel launch) of a few
+    milliseconds, so chunks below ~100 runs would show in the cost per run; above 1,000 runs
+    a chunk holds more memory and resumes coarser without running faster.
+    """
+    return max(1, min(runs, max(100, min(1000, math.ceil(runs / 8)))))
 
 
 def _progress(enabled: bool, total: int, completed: int) -> Any:
