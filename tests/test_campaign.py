@@ -25,6 +25,7 @@ from stratoship.campaign import (
     CampaignSpec,
     CampaignStore,
     DaskLocal,
+    DaskScheduler,
     InProcess,
     load_trajectories,
     run_campaign,
@@ -379,3 +380,44 @@ def test_normal_and_fixed_draws_have_their_distributions() -> None:
     part = draw(sc, seed=11, start=1234, stop=1240)
     np.testing.assert_array_equal(part.params, d.params[1234:1240])
     np.testing.assert_array_equal(part.eta_d, d.eta_d[1234:1240])
+
+
+def test_existing_scheduler_and_a_lost_worker_give_the_same_table(
+    baseline: pd.DataFrame, short: Scenario, tmp_path: Path
+) -> None:
+    import threading
+
+    from distributed import LocalCluster
+
+    spec = CampaignSpec(short, LAWS, runs=24, seed=7, trajectory_every=1.0)
+    out = tmp_path / "sched"
+    killed: list[int] = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=40) as cluster:  # fmt: skip
+
+        def kill_one_worker() -> None:
+            deadline = time.monotonic() + 60.0
+            while time.monotonic() < deadline and not list(out.glob("runs/part-*.parquet")):
+                time.sleep(0.005)
+            nanny = next(iter(cluster.workers.values()))
+            pid = nanny.process.process.pid
+            os.kill(pid, signal.SIGKILL)  # the nanny starts a fresh worker process
+            killed.append(pid)
+
+        killer = threading.Thread(target=kill_one_worker)
+        killer.start()
+        outcome = run_campaign(spec, out, executor=DaskScheduler(cluster.scheduler_address),
+                               chunk_size=1)  # fmt: skip
+        killer.join()
+    assert killed, "a worker was killed part-way"
+    assert outcome.simulated_runs == 48
+    pd.testing.assert_frame_equal(outcome.store.read_table(list(LAWS)), baseline,
+                                  check_exact=True)  # fmt: skip
+
+
+def test_unreachable_scheduler_is_a_clear_error(short: Scenario, tmp_path: Path) -> None:
+    with pytest.raises(
+        CampaignError, match=r"--scheduler: cannot connect to 'tcp://127\.0\.0\.1:9'"
+    ):
+        run_campaign(CampaignSpec(short, ("smc",), runs=2), tmp_path,
+                     executor=DaskScheduler("tcp://127.0.0.1:9"))  # fmt: skip
