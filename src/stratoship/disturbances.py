@@ -14,9 +14,8 @@ from typing import Final, Literal
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
-__all__ = ["AXES", "Disturbance", "DisturbanceTerm", "disturbance_force", "yang2019_disturbance"]
+__all__ = ["AXES", "Disturbance", "DisturbanceTerm", "yang2019_disturbance"]
 
 Axis = Literal["u", "v", "r"]
 #: Body axes a term can act on: forces along u and v (N), moment about r (N m).
@@ -80,13 +79,6 @@ class Disturbance:
             raise ValueError(f"disturbance.scale must be finite and >= 0, got {self.scale!r}")
         object.__setattr__(self, "scale", float(self.scale))
 
-    def pack(self) -> npt.NDArray[np.float64]:
-        """Terms as rows ``[axis index, scaled amplitude, omega, phase]``, shape (n_terms, 4)."""
-        rows = [
-            [AXES.index(t.axis), self.scale * t.amplitude, t.omega, t.phase] for t in self.terms
-        ]
-        return np.array(rows, dtype=np.float64).reshape(len(rows), 4)
-
     def force(self, t: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """tau_d at times ``t`` (s): shape ``t.shape + (3,)``, N, N, N m."""
         times = np.asarray(t, dtype=np.float64)
@@ -101,21 +93,3 @@ class Disturbance:
 def yang2019_disturbance(scale: float = 1.0) -> Disturbance:
     """The paper's lateral disturbance ``0.2 cos(pi t / 100) N`` on the v axis (Section 4)."""
     return Disturbance((DisturbanceTerm("v", 0.2, math.pi / 100.0, 0.0),), scale=scale)
-
-
-@njit(cache=True, inline="always")
-def disturbance_force(t: float, terms: npt.NDArray[np.float64]) -> tuple[float, float, float]:
-    """Evaluate packed terms at time ``t`` (s): ``(d_u, d_v, d_r)`` in N, N, N m."""
-    d_u = 0.0
-    d_v = 0.0
-    d_r = 0.0
-    for k in range(terms.shape[0]):
-        value = terms[k, 1] * math.cos(terms[k, 2] * t + terms[k, 3])
-        axis = int(terms[k, 0])
-        if axis == 0:
-            d_u += value
-        elif axis == 1:
-            d_v += value
-        else:
-            d_r += value
-    return d_u, d_v, d_r

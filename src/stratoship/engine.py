@@ -45,7 +45,7 @@ from stratoship.control.base import (
 from stratoship.control.fuzzy import adapt, fls_basis, fls_output
 from stratoship.control.ntsmc import ntsmc_axis
 from stratoship.control.smc import smc_axis
-from stratoship.disturbances import Disturbance, disturbance_force
+from stratoship.disturbances import Disturbance
 from stratoship.model.aero import AeroModel
 from stratoship.model.airship import mass_matrix_inverse, n_vector, nu_dot
 from stratoship.model.kinematics import (
@@ -271,26 +271,25 @@ def _plant_derivative(
     return c * u - s * v, s * u + c * v, r, ud, vd, rd
 
 
-@njit(cache=True)
-def _disturbance_table(dist: FloatArray, dt: float, n_steps: int, substeps: int) -> FloatArray:
+def _disturbance_table(
+    disturbance: Disturbance, dt: float, n_steps: int, substeps: int
+) -> FloatArray:
     """tau_d at every RK4 stage time of the horizon, shape (2 n_steps substeps + 1, 3).
 
     Row ``2 g`` is the start of RK4 step ``g = k substeps + sub``, row ``2 g + 1`` its
-    midpoint and row ``2 g + 2`` its end (the next step's start). The disturbance is the same
-    for every run of a batch, so it is evaluated once per batch, not once per run.
+    midpoint and row ``2 g + 2`` its end (the next step's start); the times are formed as
+    the kernel forms them (``k dt + sub h``, ``+ h / 2``, ``+ h``). The disturbance is the
+    same for every run of a batch, so it is evaluated once per batch (vectorised), not once
+    per run and stage.
     """
     h = dt / substeps
-    hh = 0.5 * h
-    tab = np.empty((2 * n_steps * substeps + 1, 3))
-    tab[0, 0], tab[0, 1], tab[0, 2] = disturbance_force(0.0, dist)
-    for k in range(n_steps):
-        t = k * dt
-        for sub in range(substeps):
-            ts = t + sub * h
-            g = 2 * (k * substeps + sub)
-            tab[g + 1, 0], tab[g + 1, 1], tab[g + 1, 2] = disturbance_force(ts + hh, dist)
-            tab[g + 2, 0], tab[g + 2, 1], tab[g + 2, 2] = disturbance_force(ts + h, dist)
-    return tab
+    ts = (np.arange(n_steps, dtype=np.float64)[:, None] * dt
+          + np.arange(substeps, dtype=np.float64)[None, :] * h).ravel()  # fmt: skip
+    times = np.empty(2 * n_steps * substeps + 1)
+    times[0] = 0.0
+    times[1::2] = ts + 0.5 * h
+    times[2::2] = ts + h
+    return np.ascontiguousarray(disturbance.force(times))
 
 
 @njit(cache=True, fastmath={"contract"})
@@ -579,7 +578,7 @@ def _batch_kernel(
     aero_kind: int,
     aero_c: FloatArray,
     aero_table: FloatArray,
-    dist: FloatArray,
+    dist_tab: FloatArray,
     kind: int,
     gains: FloatArray,
     centres: FloatArray,
@@ -601,7 +600,6 @@ def _batch_kernel(
     steps: npt.NDArray[np.int64],
 ) -> None:
     """Simulate every run of a batch, spread over the cores with ``prange``."""
-    dist_tab = _disturbance_table(dist, dt, n_steps, substeps)
     centres_T = np.ascontiguousarray(centres.T)
     inv_width_T = np.ascontiguousarray(inv_width.T)
     for n in prange(x0.shape[0]):
@@ -626,7 +624,7 @@ def _batch_kernel_serial(
     aero_kind: int,
     aero_c: FloatArray,
     aero_table: FloatArray,
-    dist: FloatArray,
+    dist_tab: FloatArray,
     kind: int,
     gains: FloatArray,
     centres: FloatArray,
@@ -648,7 +646,6 @@ def _batch_kernel_serial(
     steps: npt.NDArray[np.int64],
 ) -> None:
     """:func:`_batch_kernel` on one thread, without the GIL (for threaded task runners)."""
-    dist_tab = _disturbance_table(dist, dt, n_steps, substeps)
     centres_T = np.ascontiguousarray(centres.T)
     inv_width_T = np.ascontiguousarray(inv_width.T)
     for n in range(x0.shape[0]):
@@ -793,7 +790,9 @@ def run_batch(
     kernel(
         x0, eta_d_a, np.ascontiguousarray(plant_arr), nominal.to_array(), float(rho),
         np.array(wind, dtype=np.float64), aero_pack.kind, aero_pack.coefficients,
-        np.ascontiguousarray(aero_pack.table), disturbance.pack(), pack.kind, pack.gains,
+        np.ascontiguousarray(aero_pack.table),
+        _disturbance_table(disturbance, float(dt), int(n_steps), int(substeps)), pack.kind,
+        pack.gains,
         np.ascontiguousarray(pack.centres), np.ascontiguousarray(pack.inv_width), pack.in_scale,
         np.ascontiguousarray(pack.theta0), float(dt), int(n_steps), int(substeps),
         np.array(limits.tau_max, dtype=np.float64), float(limits.max_speed),

@@ -13,6 +13,7 @@ so deterministic) and all widths are equal.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -111,10 +112,7 @@ class FuzzyApproximator:
 
     def centres(self) -> FloatArray:
         """Rule centres, shape (n_rules, n_inputs), normalised units in [-1, 1]."""
-        from scipy.stats import qmc
-
-        sampler = qmc.Halton(d=self.n_inputs, scramble=True, seed=self.seed)
-        return np.asarray(2.0 * sampler.random(self.n_rules) - 1.0, dtype=np.float64)
+        return _halton_centres(self.n_inputs, self.n_rules, self.seed).copy()
 
     def inv_width(self) -> FloatArray:
         """Reciprocal widths ``1 / b_jl``, shape (n_rules, n_inputs)."""
@@ -183,6 +181,15 @@ class FuzzyApproximator:
             "beta_W": self.beta_W,
             "seed": self.seed,
         }
+
+
+@functools.lru_cache(maxsize=64)
+def _halton_centres(n_inputs: int, n_rules: int, seed: int) -> FloatArray:
+    """Scrambled Halton points mapped to [-1, 1] (cached: building the sampler costs ~1 ms)."""
+    from scipy.stats import qmc
+
+    sampler = qmc.Halton(d=n_inputs, scramble=True, seed=seed)
+    return np.asarray(2.0 * sampler.random(n_rules) - 1.0, dtype=np.float64)
 
 
 def _check_inputs(n: int) -> None:
