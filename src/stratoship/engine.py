@@ -781,6 +781,13 @@ def run_batch(
     every = save.every
     n_rows = n_steps // every + 1 if every > 0 else 0
     pack = controller.pack()
+    centres, inv_width, in_scale = pack.centres, pack.inv_width, pack.in_scale
+    if centres.shape[0] > 0 and np.all(inv_width == inv_width[0]):
+        # each input's width is the same for every rule: fold 1/b_j into the input scale
+        # and the centres (exact for the default unit widths), saving a multiply per term
+        in_scale = in_scale * inv_width[0]
+        centres = centres * inv_width[0]
+        inv_width = np.zeros((0, centres.shape[1]))
     aero_pack = aero.pack()
     traj = np.empty((n_runs, n_rows, _N_CH))
     met = np.empty((n_runs, _N_MET))
@@ -793,7 +800,7 @@ def run_batch(
         np.ascontiguousarray(aero_pack.table),
         _disturbance_table(disturbance, float(dt), int(n_steps), int(substeps)), pack.kind,
         pack.gains,
-        np.ascontiguousarray(pack.centres), np.ascontiguousarray(pack.inv_width), pack.in_scale,
+        np.ascontiguousarray(centres), np.ascontiguousarray(inv_width), in_scale,
         np.ascontiguousarray(pack.theta0), float(dt), int(n_steps), int(substeps),
         np.array(limits.tau_max, dtype=np.float64), float(limits.max_speed),
         float(limits.max_yaw_rate), float(tolerances.position), float(tolerances.yaw),

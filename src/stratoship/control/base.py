@@ -191,5 +191,8 @@ def switch(s: float, phi: float) -> float:
         if z < -1.0:
             return -1.0
         return z
-    # branch-free: s flips sign almost every sample while the law chatters
-    return float(s > 0.0) - float(s < 0.0)
+    if s > 0.0:
+        return 1.0
+    if s < 0.0:
+        return -1.0
+    return 0.0

@@ -214,23 +214,30 @@ def fls_basis(
     z : numpy.ndarray, shape (n_inputs,)
         Normalised input.
     centres_T, inv_width_T : numpy.ndarray, shape (n_inputs, n_rules)
-        Rule centres and reciprocal widths, rules contiguous (the loop over rules
-        vectorises).
+        Rule centres and reciprocal widths, rules contiguous. ``inv_width_T`` of shape
+        (n_inputs, 0) means the widths are folded into ``z`` and the centres (each input's
+        width the same for every rule: ``z_j / b_j - c_jl / b_j``).
     d : numpy.ndarray, shape (n_rules,)
         Scratch space for the distances.
     xi : numpy.ndarray, shape (n_rules,)
         Output: the basis, non-negative, summing to 1.
     """
     n, m = centres_T.shape
+    folded = inv_width_T.shape[1] == 0
     for ell in range(m):
         d[ell] = 0.0
     for j in range(n):
         zj = z[j]
         c_j = centres_T[j]
-        w_j = inv_width_T[j]
-        for ell in range(m):
-            t = (zj - c_j[ell]) * w_j[ell]
-            d[ell] += t * t
+        if folded:
+            for ell in range(m):
+                t = zj - c_j[ell]
+                d[ell] += t * t
+        else:
+            w_j = inv_width_T[j]
+            for ell in range(m):
+                t = (zj - c_j[ell]) * w_j[ell]
+                d[ell] += t * t
     d_min = np.inf
     for ell in range(m):
         d_min = min(d_min, d[ell])
