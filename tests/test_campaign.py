@@ -421,3 +421,31 @@ def test_unreachable_scheduler_is_a_clear_error(short: Scenario, tmp_path: Path)
     ):
         run_campaign(CampaignSpec(short, ("smc",), runs=2), tmp_path,
                      executor=DaskScheduler("tcp://127.0.0.1:9"))  # fmt: skip
+
+
+def test_cli_campaign_shows_a_live_progress_bar_on_a_terminal(tmp_path: Path) -> None:
+    import pty
+
+    scenario = tmp_path / "sc.toml"
+    scenario.write_text(scenario_preset("yang2019").with_changes(duration=20.0).to_toml())
+    leader, follower = pty.openpty()
+    cmd = [sys.executable, "-m", "stratoship", "campaign", "--scenario", str(scenario),
+           "--runs", "6", "--controllers", "smc", "--out", str(tmp_path / "c")]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=follower, stderr=subprocess.PIPE, env=_env())
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=120)
+    os.close(leader)
+    shown = b"".join(chunks).decode(errors="replace")
+    assert proc.returncode == 0
+    assert "campaign" in shown
+    assert "6/6" in shown
+    assert "runs/s" in shown

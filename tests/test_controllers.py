@@ -3,6 +3,7 @@ the closed-loop claims of Section 3 (reaching, finite time (28), the FLS learnin
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -355,3 +356,27 @@ def test_fls_f_hat_follows_the_true_f_with_a_boundary_layer() -> None:
     assert rel[1] < 0.75, rel
     assert corr[0] > 0.95, corr
     assert corr[1] > 0.8, corr
+
+
+def test_adaptive_law_step_is_semi_implicit_and_keeps_the_equilibrium() -> None:
+    from stratoship.control.fuzzy import adapt
+
+    rng = np.random.default_rng(3)
+    xi = rng.random(8)
+    xi /= xi.sum()
+    s = np.array([1200.0, -800.0, 0.5])
+    gamma_W, beta_W, dt = 2.0, 0.1, 0.01  # dt gamma_W beta_W ||s|| = 2.9: explicit Euler flips
+    theta_T = rng.normal(size=(3, 8))
+    expected = (theta_T + dt * gamma_W * np.outer(s, xi)) / (
+        1.0 + dt * gamma_W * beta_W * np.linalg.norm(s)
+    )
+    adapt(theta_T, xi, *s, gamma_W, beta_W, dt)
+    np.testing.assert_allclose(theta_T, expected, rtol=1e-15, atol=1e-15)  # 1/x vs division
+    # held inputs: the weights converge monotonically to the law's equilibrium
+    star = np.outer(s, xi) / (beta_W * np.linalg.norm(s))
+    gaps = []
+    for _ in range(15):  # contraction 1 / (1 + 2.9) per step
+        adapt(theta_T, xi, *s, gamma_W, beta_W, dt)
+        gaps.append(np.abs(theta_T - star).max())
+    assert all(b < 0.26 * a for a, b in itertools.pairwise(gaps))
+    assert gaps[-1] < 1e-7

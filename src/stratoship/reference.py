@@ -11,10 +11,10 @@ by the tests as the reference for the compiled engine (:mod:`stratoship.engine`)
 is sampled at ``t_k = k dt`` and reads the exact state, its force is clipped and held over
 ``[t_k, t_k + dt]`` (zero-order hold), the plant is integrated by ``substeps`` classic RK4
 steps with the disturbance evaluated at the stage times, the FLS input ``eta_ddot`` is the
-backward difference of ``eta_dot``, and the FLS weights are updated by explicit Euler after
-the command is computed. It is a plain Python loop over preallocated arrays, 100 to 500
-times slower than :func:`stratoship.engine.run_batch` for one run (measured on 20 s runs),
-and meant for short runs only.
+backward difference of ``eta_dot``, and the FLS weights take one step of (33), semi-implicit
+in the leakage, after the command is computed. It is a plain Python loop over preallocated
+arrays, several hundred times slower than :func:`stratoship.engine.run_batch` for one run
+(``benchmarks/bench_engine.py`` prints the ratio), and meant for short runs only.
 """
 
 from __future__ import annotations
@@ -549,10 +549,11 @@ def simulate_reference(
 
     Per controller sample ``t_k = k dt``, k = 0..n: the law reads the exact state and
     computes ``s, a, tau`` (:func:`controller_command`), tau is clipped to
-    ``limits.tau_max``, FLS weights take one explicit-Euler step of (33), the row is logged,
-    and (k < n) the plant takes ``substeps`` RK4 steps of length ``dt / substeps`` with tau
-    held. The FLS input eta_ddot is ``(eta_dot(t_k) - eta_dot(t_(k-1))) / dt`` (0 at k = 0).
-    The logged ``f = eta_ddot - a`` uses the true ``eta_ddot`` at ``t_k``.
+    ``limits.tau_max``, FLS weights take one step of (33) (semi-implicit in the leakage), the
+    row is logged, and (k < n) the plant takes ``substeps`` RK4 steps of length
+    ``dt / substeps`` with tau held. The FLS input eta_ddot is
+    ``(eta_dot(t_k) - eta_dot(t_(k-1))) / dt`` (0 at k = 0). The logged ``f = eta_ddot - a``
+    uses the true ``eta_ddot`` at ``t_k``.
 
     Parameters
     ----------
@@ -618,12 +619,11 @@ def simulate_reference(
         )  # fmt: skip
         tau = np.clip(out.tau, -tau_max, tau_max)
         if isinstance(controller, FLSFTSMC):
+            # (33), semi-implicit in the leakage (see stratoship.control.fuzzy.adapt)
             gamma_W, beta_W = controller.fls.gamma_W, controller.fls.beta_W
-            Theta_dot = (
-                gamma_W * np.outer(out.xi, out.s)
-                - beta_W * float(np.linalg.norm(out.s)) * gamma_W * theta
+            theta = (theta + dt * gamma_W * np.outer(out.xi, out.s)) / (
+                1.0 + dt * gamma_W * beta_W * float(np.linalg.norm(out.s))
             )
-            theta = theta + dt * Theta_dot
         eta_dot_prev = eta_dot
 
         if every > 0 and k % every == 0:

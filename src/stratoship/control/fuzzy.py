@@ -275,9 +275,18 @@ def adapt(
     beta_W: float,
     dt: float,
 ) -> None:
-    """One explicit-Euler step of the adaptive law (33), in place.
+    """One step of the adaptive law (33), in place: semi-implicit in the leakage.
 
-    ``Theta_dot = Gamma_W xi s^T - beta_W ||s|| Gamma_W Theta``, ``Gamma_W = gamma_W I``.
+    ``Theta_dot = Gamma_W xi s^T - beta_W ||s|| Gamma_W Theta``, ``Gamma_W = gamma_W I``,
+    over one controller sample with ``xi`` and ``s`` held::
+
+        Theta_(k+1) = (Theta_k + dt gamma_W xi s^T) / (1 + dt gamma_W beta_W ||s||)
+
+    (backward Euler on the leakage, forward on the forcing). It is first order like explicit
+    Euler, keeps the law's equilibrium ``Theta* = xi s^T / (beta_W ||s||)`` exactly, and is
+    stable for every gain: explicit Euler's leakage factor ``1 - dt gamma_W beta_W ||s||``
+    turns negative, and the weights oscillate and grow, once ``dt gamma_W beta_W ||s|| > 2``,
+    which the large ``s`` of the reaching phase reaches at ``beta_W = 0.1``.
 
     Parameters
     ----------
@@ -293,9 +302,9 @@ def adapt(
         Controller sample time, s.
     """
     g = gamma_W * dt
-    keep = 1.0 - g * beta_W * math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    shrink = 1.0 / (1.0 + g * beta_W * math.sqrt(s0 * s0 + s1 * s1 + s2 * s2))
     for ell in range(xi.shape[0]):
         gx = g * xi[ell]
-        theta_T[0, ell] = keep * theta_T[0, ell] + gx * s0
-        theta_T[1, ell] = keep * theta_T[1, ell] + gx * s1
-        theta_T[2, ell] = keep * theta_T[2, ell] + gx * s2
+        theta_T[0, ell] = (theta_T[0, ell] + gx * s0) * shrink
+        theta_T[1, ell] = (theta_T[1, ell] + gx * s1) * shrink
+        theta_T[2, ell] = (theta_T[2, ell] + gx * s2) * shrink

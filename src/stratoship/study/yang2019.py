@@ -1045,7 +1045,9 @@ def _decisions(scenario: Scenario) -> list[str]:
         f"divided by the scales {[_fmt(v) for v in approx.input_scale]}; centres a scrambled "
         f"Halton set in [-1, 1]^15 (seed {approx.seed}); Gaussian widths {_fmt(approx.width)} "
         "(normalised units); basis as the softmax of the summed negative squared distances; "
-        f"Theta(0) = 0; adaptive law (33) by explicit Euler once per sample with Gamma_W = "
+        "Theta(0) = 0; adaptive law (33) once per sample, semi-implicit in the leakage "
+        "(Theta_(k+1) = (Theta_k + dt Gamma_W xi s^T) / (1 + dt gamma_W beta_W ||s||)), "
+        f"Gamma_W = "
         f"{_fmt(approx.gamma_W)} I and beta_W = {_fmt(approx.beta_W)}; eta_ddot by backward "
         "difference of the measured eta_dot (0 at t = 0).",
         f"Switching: {sign_text}. Yaw error wrapped to (-pi, pi].",
