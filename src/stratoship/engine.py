@@ -26,7 +26,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -567,50 +567,49 @@ def _run(
     return status, n_steps
 
 
+#: The read-only inputs shared by every run of a batch, packed as one tuple for the kernels:
+#: ``(p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres_T,
+#: inv_width_T, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
+#: pos_tol, yaw_tol, every)`` (see :func:`_run`; ``theta0`` of shape (n_rules, 3)).
+BatchInputs = tuple[Any, ...]
+
+
+@njit(cache=True, inline="always")
+def _run_member(
+    n: int,
+    x0: FloatArray,
+    eta_d: FloatArray,
+    plant: FloatArray,
+    shared: BatchInputs,
+    traj: FloatArray,
+    met: FloatArray,
+) -> tuple[int, int]:
+    """Run member ``n`` of a batch (its own copy of the FLS weights)."""
+    (p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres_T,
+     inv_width_T, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
+     pos_tol, yaw_tol, every) = shared  # fmt: skip
+    theta = np.ascontiguousarray(theta0.T)
+    return _run(
+        x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
+        kind, gains, centres_T, inv_width_T, in_scale, theta, dt, n_steps, substeps, tau_max,
+        max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
+    )  # fmt: skip
+
+
 @njit(cache=True, parallel=True)
 def _batch_kernel(
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
-    p_hat: FloatArray,
-    rho: float,
-    wind: FloatArray,
-    aero_kind: int,
-    aero_c: FloatArray,
-    aero_table: FloatArray,
-    dist_tab: FloatArray,
-    kind: int,
-    gains: FloatArray,
-    centres: FloatArray,
-    inv_width: FloatArray,
-    in_scale: FloatArray,
-    theta0: FloatArray,
-    dt: float,
-    n_steps: int,
-    substeps: int,
-    tau_max: FloatArray,
-    max_speed: float,
-    max_yaw_rate: float,
-    pos_tol: float,
-    yaw_tol: float,
-    every: int,
+    shared: BatchInputs,
     traj: FloatArray,
     met: FloatArray,
     status: npt.NDArray[np.int8],
     steps: npt.NDArray[np.int64],
 ) -> None:
     """Simulate every run of a batch, spread over the cores with ``prange``."""
-    centres_T = np.ascontiguousarray(centres.T)
-    inv_width_T = np.ascontiguousarray(inv_width.T)
     for n in prange(x0.shape[0]):
-        theta = np.ascontiguousarray(theta0.T)
-        st, done = _run(
-            x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
-            kind, gains, centres_T, inv_width_T, in_scale, theta, dt, n_steps, substeps, tau_max,
-            max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
-        )  # fmt: skip
-        status[n] = st
-        steps[n] = done
+        status[n], steps[n] = _run_member(n, x0, eta_d, plant, shared, traj, met)
 
 
 @njit(cache=True, nogil=True)
@@ -618,45 +617,15 @@ def _batch_kernel_serial(
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
-    p_hat: FloatArray,
-    rho: float,
-    wind: FloatArray,
-    aero_kind: int,
-    aero_c: FloatArray,
-    aero_table: FloatArray,
-    dist_tab: FloatArray,
-    kind: int,
-    gains: FloatArray,
-    centres: FloatArray,
-    inv_width: FloatArray,
-    in_scale: FloatArray,
-    theta0: FloatArray,
-    dt: float,
-    n_steps: int,
-    substeps: int,
-    tau_max: FloatArray,
-    max_speed: float,
-    max_yaw_rate: float,
-    pos_tol: float,
-    yaw_tol: float,
-    every: int,
+    shared: BatchInputs,
     traj: FloatArray,
     met: FloatArray,
     status: npt.NDArray[np.int8],
     steps: npt.NDArray[np.int64],
 ) -> None:
     """:func:`_batch_kernel` on one thread, without the GIL (for threaded task runners)."""
-    centres_T = np.ascontiguousarray(centres.T)
-    inv_width_T = np.ascontiguousarray(inv_width.T)
     for n in range(x0.shape[0]):
-        theta = np.ascontiguousarray(theta0.T)
-        st, done = _run(
-            x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
-            kind, gains, centres_T, inv_width_T, in_scale, theta, dt, n_steps, substeps, tau_max,
-            max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
-        )  # fmt: skip
-        status[n] = st
-        steps[n] = done
+        status[n], steps[n] = _run_member(n, x0, eta_d, plant, shared, traj, met)
 
 
 def _plausible_plants(p: FloatArray) -> npt.NDArray[np.bool_]:
@@ -793,18 +762,17 @@ def run_batch(
     met = np.empty((n_runs, _N_MET))
     status = np.empty(n_runs, dtype=np.int8)
     steps = np.empty(n_runs, dtype=np.int64)
-    kernel = _batch_kernel if parallel else _batch_kernel_serial
-    kernel(
-        x0, eta_d_a, np.ascontiguousarray(plant_arr), nominal.to_array(), float(rho),
-        np.array(wind, dtype=np.float64), aero_pack.kind, aero_pack.coefficients,
-        np.ascontiguousarray(aero_pack.table),
+    shared = (
+        nominal.to_array(), float(rho), np.array(wind, dtype=np.float64), aero_pack.kind,
+        aero_pack.coefficients, np.ascontiguousarray(aero_pack.table),
         _disturbance_table(disturbance, float(dt), int(n_steps), int(substeps)), pack.kind,
-        pack.gains,
-        np.ascontiguousarray(centres), np.ascontiguousarray(inv_width), in_scale,
-        np.ascontiguousarray(pack.theta0), float(dt), int(n_steps), int(substeps),
+        pack.gains, np.ascontiguousarray(centres.T), np.ascontiguousarray(inv_width.T),
+        in_scale, np.ascontiguousarray(pack.theta0), float(dt), int(n_steps), int(substeps),
         np.array(limits.tau_max, dtype=np.float64), float(limits.max_speed),
         float(limits.max_yaw_rate), float(tolerances.position), float(tolerances.yaw),
-        int(every), traj, met, status, steps,
+        int(every),
     )  # fmt: skip
+    kernel = _batch_kernel if parallel else _batch_kernel_serial
+    kernel(x0, eta_d_a, np.ascontiguousarray(plant_arr), shared, traj, met, status, steps)
     t = np.arange(n_rows, dtype=np.float64) * (dt * every) if every > 0 else np.zeros(0)
     return BatchArrays(t=t, trajectories=traj, metrics=met, status=status, steps=steps)

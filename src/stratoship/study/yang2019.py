@@ -468,19 +468,24 @@ def _write_table(
     rows: Sequence[str],
     values: Mapping[str, Mapping[str, float]],
     title: str,
+    *,
+    unit: Callable[[str], str] | None = None,
+    describe: Callable[[str], str] | None = None,
 ) -> None:
-    """Write a metric-by-law table as CSV (repr floats, exact) and Markdown."""
+    """Write a metric-by-law table as CSV (repr floats, exact) and Markdown.
+
+    ``unit`` gives each row's unit (default :func:`_unit`); ``describe``, if given, adds a
+    description column to the CSV.
+    """
+    unit_of = _unit if unit is None else unit
     with path_csv.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow([*_COMPARISON_HEAD, *LAWS])
+        head = _COMPARISON_HEAD if describe is not None else _COMPARISON_HEAD[:2]
+        writer.writerow([*head, *LAWS])
         for name in rows:
+            text = [describe(name)] if describe is not None else []
             writer.writerow(
-                [
-                    name,
-                    _unit(name),
-                    _describe(name),
-                    *(repr(float(values[law][name])) for law in LAWS),
-                ]
+                [name, unit_of(name), *text, *(repr(float(values[law][name])) for law in LAWS)]
             )
     lines = [
         f"# {title}",
@@ -490,7 +495,7 @@ def _write_table(
     ]
     for name in rows:
         cells = " | ".join(_fmt(values[law][name]) for law in LAWS)
-        lines.append(f"| `{name}` | {_unit(name)} | {cells} |")
+        lines.append(f"| `{name}` | {unit_of(name)} | {cells} |")
     path_md.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
@@ -585,37 +590,6 @@ def _robustness_unit(name: str) -> str:
     if name.startswith("ts_ratio"):
         return "-"
     return _unit(name.removesuffix("_median"))
-
-
-def _write_robustness(
-    path_csv: Path, path_md: Path, summary: Mapping[str, Mapping[str, float]], title: str
-) -> None:
-    with path_csv.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["metric", "unit", *LAWS])
-        for name in _ROBUSTNESS_ROWS:
-            writer.writerow(
-                [name, _robustness_unit(name), *(repr(float(summary[law][name])) for law in LAWS)]
-            )
-    lines = [
-        f"# {title}",
-        "",
-        "| metric | unit | " + " | ".join(LAW_LABELS[law] for law in LAWS) + " |",
-        "|---|---|" + "---:|" * len(LAWS),
-    ]
-    for name in _ROBUSTNESS_ROWS:
-        cells = " | ".join(_fmt(summary[law][name]) for law in LAWS)
-        lines.append(f"| `{name}` | {_robustness_unit(name)} | {cells} |")
-    path_md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-
-
-def _read_robustness(path: Path) -> dict[str, dict[str, float]]:
-    out: dict[str, dict[str, float]] = {law: {} for law in LAWS}
-    with path.open(newline="", encoding="utf-8") as fh:
-        for row in csv.DictReader(fh):
-            for law in LAWS:
-                out[law][row["metric"]] = float(row[law])
-    return out
 
 
 # --------------------------------------------------------------------------- claims
@@ -1428,7 +1402,7 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
     rows = [*METRIC_NAMES, *DERIVED_NAMES, *analysis_names, *fls_names]
     comparison_csv, comparison_md = out / "comparison.csv", out / "comparison.md"
     title = f"Yang (2019) Section 4, run 0 of seed {seed}: the three laws"
-    _write_table(comparison_csv, comparison_md, rows, cmp, title)
+    _write_table(comparison_csv, comparison_md, rows, cmp, title, describe=_describe)
     written += [comparison_csv, comparison_md]
 
     # 4. Monte Carlo robustness
@@ -1450,7 +1424,7 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
     rob = robustness_summary(_read_csv(runs_csv))
     robustness_csv, robustness_md = out / "robustness.csv", out / "robustness.md"
     title = f"Monte Carlo robustness: {runs} perturbed airships per law, seed {seed}"
-    _write_robustness(robustness_csv, robustness_md, rob, title)
+    _write_table(robustness_csv, robustness_md, _ROBUSTNESS_ROWS, rob, title, unit=_robustness_unit)
     written += [runs_csv, robustness_csv, robustness_md]
 
     # 5. sensitivity of run 0 to the values the paper does not give (documentation only)
@@ -1461,7 +1435,7 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
 
     # 6. the report, from the tables as saved
     cmp_back = _read_table(comparison_csv)
-    rob_back = _read_robustness(robustness_csv)
+    rob_back = _read_table(robustness_csv)
     figures = [p.name for p in written if p.suffix == ".png"]
     report = out / "report.md"
     report.write_text(
