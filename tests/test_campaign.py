@@ -312,6 +312,7 @@ def test_cli_campaign_writes_the_store_and_is_silent_when_not_a_terminal(tmp_pat
         (("--workers", "2", "--scheduler", "tcp://h:1"), "exclude each other"),
         (("--chunk-size", "0"), "--chunk-size must be an integer >= 1, got 0"),
         (("--save-trajectories", "--trajectory-every", "0.015"), "multiple of simulation.dt"),
+        (("--trajectory-every", "2"), "--trajectory-every needs --save-trajectories, got 2.0"),
         (("--scenario", "nope"), "scenario must be one of"),
         (("--out", "/dev/null/sub"), "--out: cannot create directory"),
     ],

@@ -156,15 +156,18 @@ def campaign(
     ] = None,
     chunk_size: Annotated[
         int | None,
-        typer.Option("--chunk-size", help="Runs per task (default: about 8 chunks, <= 1000)."),
+        typer.Option(
+            "--chunk-size", help="Runs per task (default: about 8 chunks of 100-1000 runs)."
+        ),
     ] = None,
     save_trajectories: Annotated[
         bool,
         typer.Option("--save-trajectories", help="Keep decimated trajectories (NetCDF)."),
     ] = False,
     trajectory_every: Annotated[
-        float, typer.Option("--trajectory-every", help="Trajectory decimation interval, s.")
-    ] = 1.0,
+        float | None,
+        typer.Option("--trajectory-every", help="Trajectory decimation interval, s (default 1 s)."),
+    ] = None,
     quiet: Annotated[
         bool, typer.Option("--quiet", help="No progress bar, no summary line.")
     ] = False,
@@ -188,12 +191,18 @@ def campaign(
         raise InputError(
             f"--workers and --scheduler exclude each other, got {workers!r} and {scheduler!r}"
         )
+    if trajectory_every is not None and not save_trajectories:
+        raise InputError(
+            f"--trajectory-every needs --save-trajectories, got {trajectory_every!r} without it"
+        )
     names = tuple(name.strip() for name in controllers.split(",") if name.strip())
     sc = load_scenario(scenario)
     try:
         spec = CampaignSpec(
             sc, names, runs=runs, seed=seed,
-            trajectory_every=trajectory_every if save_trajectories else None,
+            trajectory_every=(1.0 if trajectory_every is None else trajectory_every)
+            if save_trajectories
+            else None,
         )  # fmt: skip
         executor: Executor = (
             DaskLocal(workers) if workers is not None
