@@ -401,16 +401,16 @@ def test_existing_scheduler_and_a_lost_worker_give_the_same_table(
             while time.monotonic() < deadline and not list(out.glob("runs/part-*.parquet")):
                 time.sleep(0.005)
             nanny = next(iter(cluster.workers.values()))
-            pid = nanny.process.process.pid
-            os.kill(pid, signal.SIGKILL)  # the nanny starts a fresh worker process
-            killed.append(pid)
+            os.kill(nanny.process.process.pid, signal.SIGKILL)  # the nanny starts a new one
+            killed.append(len(list(out.glob("runs/part-*.parquet"))))
 
         killer = threading.Thread(target=kill_one_worker)
         killer.start()
         outcome = run_campaign(spec, out, executor=DaskScheduler(cluster.scheduler_address),
                                chunk_size=1)  # fmt: skip
         killer.join()
-    assert killed, "a worker was killed part-way"
+    assert killed, "a worker was killed"
+    assert killed[0] < 48, "the kill must land part-way"
     assert outcome.simulated_runs == 48
     pd.testing.assert_frame_equal(outcome.store.read_table(list(LAWS)), baseline,
                                   check_exact=True)  # fmt: skip

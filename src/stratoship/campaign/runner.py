@@ -28,7 +28,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
@@ -270,7 +270,7 @@ class _Task:
     stop: int
 
 
-def _in_process(spec: CampaignSpec, tasks: list[_Task]) -> Iterator[ChunkOutput]:
+def _in_process(spec: CampaignSpec, tasks: list[_Task]) -> Generator[ChunkOutput, None, None]:
     by_chunk: dict[int, list[_Task]] = {}
     for t in tasks:
         by_chunk.setdefault(t.chunk, []).append(t)
@@ -283,7 +283,9 @@ def _in_process(spec: CampaignSpec, tasks: list[_Task]) -> Iterator[ChunkOutput]
             )  # fmt: skip
 
 
-def _on_dask(spec: CampaignSpec, tasks: list[_Task], executor: Executor) -> Iterator[ChunkOutput]:
+def _on_dask(
+    spec: CampaignSpec, tasks: list[_Task], executor: Executor
+) -> Generator[ChunkOutput, None, None]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - a declared dependency
@@ -462,11 +464,11 @@ def run_campaign(
     bar = _progress(progress, total, done_runs)
     t0 = time.perf_counter()
     simulated = 0
+    outputs: Generator[ChunkOutput, None, None] = (
+        _in_process(spec, todo) if isinstance(executor, InProcess)
+        else _on_dask(spec, todo, executor)
+    )  # fmt: skip
     try:
-        outputs: Iterable[ChunkOutput] = (
-            _in_process(spec, todo) if isinstance(executor, InProcess)
-            else _on_dask(spec, todo, executor)
-        )  # fmt: skip
         for output in outputs:
             if output.trajectories is not None:
                 store.write_trajectories(
@@ -482,6 +484,7 @@ def run_campaign(
             raise
         raise CampaignError(str(exc)) from None
     finally:
+        outputs.close()  # on an error: shut the Dask client and cluster down now
         if bar is not None:
             bar.stop()
     seconds = time.perf_counter() - t0
