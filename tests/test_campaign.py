@@ -190,6 +190,8 @@ def test_finished_campaign_rerun_does_no_work(short: Scenario, tmp_path: Path) -
     stamps = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()}
     again = run_campaign(spec, tmp_path)
     assert again.simulated_runs == 0
+    assert again.resumed_runs == 12
+    assert again.written == []
     assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()} == stamps
 
 
@@ -203,6 +205,7 @@ def test_missing_part_is_recomputed_and_the_table_unchanged(
     (tmp_path / "runs" / ".part-smc-000002.parquet.tmp-123").write_bytes(b"half a file")
     again = run_campaign(spec, tmp_path, chunk_size=99)  # the manifest's chunk size wins
     assert again.simulated_runs == 3
+    assert again.resumed_runs == 17
     assert victim.exists()
     assert not list((tmp_path / "runs").glob(".*"))
     pd.testing.assert_frame_equal(again.store.read_table(list(LAWS)), first, check_exact=True)

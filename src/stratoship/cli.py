@@ -215,12 +215,13 @@ def campaign(
         raise InputError(str(exc)) from None
     if quiet:
         return
-    if outcome.simulated_runs == 0:
+    if outcome.simulated_runs == 0 and not outcome.written:
         typer.echo(f"campaign in {out} is complete: nothing to do")
         return
+    resumed = f"resumed ({outcome.resumed_runs} runs were done); " if outcome.resumed_runs else ""
     rate = outcome.run_steps / outcome.simulation_seconds if outcome.simulation_seconds else 0.0
     typer.echo(
-        f"{outcome.simulated_runs} runs in {outcome.simulation_seconds:.1f} s "
+        f"{resumed}{outcome.simulated_runs} runs in {outcome.simulation_seconds:.1f} s "
         f"({rate:.3g} run-steps/s) -> {out}/runs, {out}/summary.md, {out}/plots"
     )
 

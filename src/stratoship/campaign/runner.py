@@ -348,6 +348,8 @@ class CampaignOutcome:
         Controller-runs times steps simulated by this call.
     written : list of pathlib.Path
         Summary and plot files written by this call.
+    resumed_runs : int
+        Controller-runs found already done in the directory (a resumed campaign).
     """
 
     store: CampaignStore
@@ -356,6 +358,7 @@ class CampaignOutcome:
     simulation_seconds: float
     run_steps: int
     written: list[Path] = field(default_factory=list)
+    resumed_runs: int = 0
 
 
 def _write_netcdf(ds: xr.Dataset, path: Path) -> None:
@@ -454,7 +457,8 @@ def run_campaign(
     ]
     todo = [t for t in all_tasks if not store.done(t.controller, t.chunk, trajectories=keep)]
     if not todo and manifest.get("complete"):
-        return CampaignOutcome(store, manifest, 0, 0.0, 0)
+        total = spec.runs * len(spec.controllers)
+        return CampaignOutcome(store, manifest, 0, 0.0, 0, resumed_runs=total)
     if todo and manifest.get("complete"):
         manifest = {**manifest, "complete": False}
         store.write_manifest(manifest)
@@ -492,5 +496,6 @@ def run_campaign(
     manifest = {**manifest, "complete": True}
     store.write_manifest(manifest)
     return CampaignOutcome(
-        store, manifest, simulated, seconds, simulated * spec.scenario.n_steps, written
-    )
+        store, manifest, simulated, seconds, simulated * spec.scenario.n_steps, written,
+        resumed_runs=done_runs,
+    )  # fmt: skip
