@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import sys
 import time
+import uuid
 from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -311,9 +311,10 @@ def _on_dask(
         raise CampaignError(f"--workers: cannot start a local Dask cluster: {exc}") from None
     try:
         toml = spec.scenario.to_toml()
+        campaign_id = uuid.uuid4().hex  # task keys unique to this call on a shared cluster
         futures = []
         for t in tasks:
-            key = f"stratoship-{spec.seed}-{t.controller}-{t.chunk}-{os.getpid()}"
+            key = f"stratoship-{campaign_id}-{t.controller}-{t.chunk}"
             future = client.submit(
                 simulate_chunk, toml, t.controller, seed=spec.seed, start=t.start, stop=t.stop,
                 chunk=t.chunk, every=spec.every, parallel=False, key=key, retries=2, pure=False,
@@ -492,7 +493,12 @@ def run_campaign(
         if bar is not None:
             bar.stop()
     seconds = time.perf_counter() - t0
-    written = write_report(spec, store)
+    try:
+        written = write_report(spec, store)
+    except OSError as exc:
+        raise CampaignError(
+            f"cannot write the summary or plots in {str(store.root)!r}: {exc.strerror or exc}"
+        ) from None
     manifest = {**manifest, "complete": True}
     store.write_manifest(manifest)
     return CampaignOutcome(
