@@ -174,3 +174,25 @@ def test_save_figure_closes_a_pyplot_figure(tmp_path: Path) -> None:
     plots.save_figure(fig, str(tmp_path / "line.png"))
     assert not plt.fignum_exists(number)
     assert (tmp_path / "line.png").stat().st_size > 0
+
+
+def test_display_envelope_keeps_every_bucket_extreme_in_time_order() -> None:
+    from stratoship.plots import _envelope
+
+    t = np.arange(30_001) * 0.01
+    y = np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0) * (1.0 + t)  # sign() chattering
+    y[12_345] = np.nan
+    td, yd = _envelope(t, y, buckets=1000)
+    assert 1000 < td.size <= 2000
+    assert np.all(np.diff(td) > 0)  # time order, no sample twice
+    np.testing.assert_array_equal(yd, y[np.searchsorted(t, td)])  # real samples only
+    width = -(-t.size // 1000)
+    last = (t.size - 1) // width  # buckets past it are padding only
+    for b in (0, 411, last):  # every bucket keeps its minimum and maximum
+        seg = y[b * width : (b + 1) * width]
+        kept = yd[(td >= t[b * width]) & (td <= t[min(t.size, (b + 1) * width) - 1])]
+        assert np.nanmax(kept) == np.nanmax(seg)
+        assert np.nanmin(kept) == np.nanmin(seg)
+    short_t, short_y = _envelope(t[:4000], y[:4000], buckets=1000)  # short: unchanged
+    np.testing.assert_array_equal(short_t, t[:4000])
+    np.testing.assert_array_equal(short_y, y[:4000])

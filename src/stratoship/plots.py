@@ -105,6 +105,31 @@ def _plot_path(ax: Axes, result: SimulationResult) -> None:
     ax.set_title("(a) Positioning process")
 
 
+def _envelope(
+    t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], buckets: int = 2000
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Decimate a long signal for display, keeping its envelope.
+
+    The samples are cut into ``buckets`` consecutive groups and each keeps its minimum and
+    its maximum, in time order: a chattering signal (sign() switching every sample) draws
+    the same band as with every sample, at a fraction of the rendering cost. Signals of at
+    most ``4 * buckets`` samples are returned unchanged; NaN samples stay NaN (gaps).
+    """
+    n = len(y)
+    if n <= 4 * buckets:
+        return t, y
+    width = -(-n // buckets)
+    padded = np.concatenate([np.asarray(y, dtype=np.float64), np.full(buckets * width - n, np.nan)])
+    rows = padded.reshape(buckets, width)
+    nan = np.isnan(rows)
+    lo = np.argmin(np.where(nan, np.inf, rows), axis=1)
+    hi = np.argmax(np.where(nan, -np.inf, rows), axis=1)
+    base = np.arange(buckets) * width
+    idx = np.stack([base + np.minimum(lo, hi), base + np.maximum(lo, hi)], axis=1).ravel()
+    idx = idx[idx < n]
+    return t[idx], np.asarray(y, dtype=np.float64)[idx]
+
+
 def _plot_column(
     axes: Sequence[Axes],
     t: npt.NDArray[np.float64],
@@ -115,7 +140,7 @@ def _plot_column(
 ) -> None:
     """Three stacked time plots sharing the time axis."""
     for ax, y, label in zip(axes, series, labels, strict=True):
-        ax.plot(t, y, color=color, linewidth=_LW)
+        ax.plot(*_envelope(t, y), color=color, linewidth=_LW)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     for ax in axes[:-1]:
@@ -159,7 +184,7 @@ def plot_run(result: SimulationResult, *, title: str | None = None) -> Figure:
     _plot_path(ax_path, result)
 
     ax_v = fig.add_subplot(grid[2, 0])
-    ax_v.plot(t, result["V"], color="C4", linewidth=_LW)
+    ax_v.plot(*_envelope(t, result["V"]), color="C4", linewidth=_LW)
     ax_v.set_yscale("log", nonpositive="mask")
     ax_v.set_xlabel(_TIME_LABEL)
     ax_v.set_ylabel(r"$V = \frac{1}{2} s^\top s$")
@@ -220,12 +245,12 @@ def plot_acceleration(result: SimulationResult, *, title: str | None = None) -> 
     has_estimate = result.controller == "fls-ftsmc"
     for i, (ax_name, tex, unit) in enumerate(zip(_AXES, _AXIS_TEX, _ACC_UNITS, strict=True)):
         ax_a, ax_f = axes[i, 0], axes[i, 1]
-        ax_a.plot(t, result[f"a_{ax_name}"], color="C0", linewidth=_LW)
+        ax_a.plot(*_envelope(t, result[f"a_{ax_name}"]), color="C0", linewidth=_LW)
         ax_a.set_ylabel(f"$a_{{{tex}}}$ ({unit})")
-        ax_f.plot(t, result[f"f_{ax_name}"], color="C3", linewidth=_LW, label="$f$")
+        ax_f.plot(*_envelope(t, result[f"f_{ax_name}"]), color="C3", linewidth=_LW, label="$f$")
         if has_estimate:
-            ax_f.plot(t, result[f"f_hat_{ax_name}"], "--", color="C0", linewidth=_LW,
-                      alpha=0.85, label=r"$\hat f$")  # fmt: skip
+            ax_f.plot(*_envelope(t, result[f"f_hat_{ax_name}"]), "--", color="C0",
+                      linewidth=_LW, alpha=0.85, label=r"$\hat f$")  # fmt: skip
         ax_f.set_ylabel(f"$f_{{{tex}}}$ ({unit})")
         for ax in (ax_a, ax_f):
             ax.grid(True, alpha=0.3)
