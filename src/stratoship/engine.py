@@ -365,6 +365,8 @@ def _run(
     last_violation = -1
     status = 0
     k_end = n_steps
+    row_i = 0
+    next_row_k = 0 if every > 0 else -1  # a counter, not k % every (an integer division)
 
     for k in range(n_steps + 1):
         t = k * dt
@@ -472,8 +474,10 @@ def _run(
             met[_M_PEAK_SPEED] = speed
 
         # ---- log
-        if every > 0 and k % every == 0:
-            row = traj[k // every]
+        if k == next_row_k:  # every > 0: the kept samples k = 0, every, 2 every, ...
+            row = traj[row_i]
+            row_i += 1
+            next_row_k += every
             row[0] = x
             row[1] = y
             row[2] = psi

@@ -16,7 +16,15 @@ __all__ = ["body_to_earth", "earth_to_body", "j_dot_nu", "rotate_small", "wrap_a
 def wrap_angle(angle: float) -> float:
     """Smallest signed angle: wrap ``angle`` (rad) to the interval (-pi, pi]."""
     two_pi = 2.0 * math.pi
-    wrapped = angle - two_pi * math.floor((angle + math.pi) / two_pi)
+    # within one turn either side, the floor below is 0 or +-1: the same result without it
+    if -math.pi < angle <= math.pi:
+        return angle
+    if math.pi < angle <= 3.0 * math.pi:
+        wrapped = angle - two_pi
+    elif -3.0 * math.pi < angle <= -math.pi:
+        wrapped = angle + two_pi
+    else:
+        wrapped = angle - two_pi * math.floor((angle + math.pi) / two_pi)
     if wrapped <= -math.pi:
         wrapped += two_pi
     elif wrapped > math.pi:
