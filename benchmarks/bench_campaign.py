@@ -102,14 +102,21 @@ def main() -> None:
         )
 
         run_campaign(CampaignSpec(sc, ("fls-ftsmc",), runs=2), tmp / "warm-in-process")
+        # best of 3 for the small N (this shared VM is noisy), best of the two 10,000-run
+        # measurements (the whole command above and one in-process) for the reference
         per_run = {}
-        for k, m in enumerate((100 // div, 1_000 // div, 10_000 // div)):
-            outcome = run_campaign(
-                CampaignSpec(sc, ("fls-ftsmc",), runs=m, seed=k), tmp / f"scale-{m}"
-            )
-            per_run[m] = outcome.simulation_seconds / m
+        for m, repeats in ((100 // div, 3), (1_000 // div, 3), (10_000 // div, 1)):
+            costs = []
+            for rep in range(repeats):
+                outcome = run_campaign(
+                    CampaignSpec(sc, ("fls-ftsmc",), runs=m, seed=10 + rep),
+                    tmp / f"scale-{m}-{rep}",
+                )
+                costs.append(outcome.simulation_seconds / m)
+            per_run[m] = min(costs)
+        per_run[n] = min(per_run[n], sim / n)
         ref = per_run[10_000 // div]
-        print("scaling (simulation phase, in-process):")
+        print("scaling (simulation phase, in-process, best of 3 / of 2):")
         for m, cost in per_run.items():
             print(
                 f"  N = {m:>6}: {cost * 1e3:6.2f} ms/run  ({cost / ref:4.2f} x the N = 10,000 cost)"
