@@ -88,7 +88,7 @@ def test_table_is_one_parquet_dataset_with_the_documented_columns(
     assert baseline.groupby("controller")["run"].apply(list).to_dict() == {
         law: list(range(24)) for law in LAWS
     }
-    assert set(baseline["status"]) <= {"ok", "diverged", "non-finite"}
+    assert set(baseline["status"]) <= {"ok", "diverged", "non_finite"}
 
 
 def test_draws_are_paired_and_equal_simulate(baseline: pd.DataFrame, short: Scenario) -> None:
@@ -110,6 +110,7 @@ def test_draws_are_paired_and_equal_simulate(baseline: pd.DataFrame, short: Scen
     fls = baseline[baseline["controller"] == "fls-ftsmc"]
     for name in ("settling_time", "iae_x", "chatter_tau_uv", "final_e_psi"):
         np.testing.assert_array_equal(fls[name].to_numpy(), sim.metrics[name])
+    assert list(fls["status"]) == list(sim.to_dataframe()["status"])  # same labels
 
 
 def test_bitwise_equal_in_process_dask_and_other_chunk_size(

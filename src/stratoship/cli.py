@@ -92,7 +92,7 @@ def simulate(
         batch = run(sc, controller=controller, runs=runs, seed=seed, nominal=nominal,
                     save=MetricsOnly())  # fmt: skip
         batch.to_dataframe().to_csv(out / "runs.csv", index=False, float_format="%.17g")
-    status = result.status.name.lower()
+    status = result.status.label
     typer.echo(
         f"{result.controller} on {sc.name}: run 0 {status}, settling time "
         f"{result.metrics['settling_time']:.2f} s, final position error "

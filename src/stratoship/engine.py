@@ -81,6 +81,11 @@ class Status(IntEnum):
     NON_FINITE = 2
 
     @property
+    def label(self) -> str:
+        """The status as tables and files write it: ``ok``, ``diverged``, ``non_finite``."""
+        return self.name.lower()
+
+    @property
     def message(self) -> str:
         """What the status means and what to try."""
         return {

@@ -78,7 +78,7 @@ def _default_title(result: SimulationResult) -> str:
         f"to ({xd:g} m, {yd:g} m, {psid:g} rad)"
     )
     if result.status is not Status.OK:
-        title += f" - {result.status.name.lower()} after {_last_finite_time(result):g} s"
+        title += f" - {result.status.label} after {_last_finite_time(result):g} s"
     return title
 
 

@@ -94,7 +94,7 @@ class SimulationResult:
             {name: ("time", self.data[:, i]) for i, name in enumerate(CHANNELS)},
             coords={"time": self.t},
             attrs={
-                "status": self.status.name.lower(),
+                "status": self.status.label,
                 "controller": self.controller,
                 **{f"metric_{k}": v for k, v in self.metrics.items()},
             },
@@ -105,7 +105,7 @@ class SimulationResult:
         record: dict[str, Any] = {
             "run": self.run,
             "controller": self.controller,
-            "status": self.status.name.lower(),
+            "status": self.status.label,
             "steps": self.steps,
         }
         record.update({f"param_{k}": v for k, v in self.params.items()})
@@ -202,7 +202,7 @@ class BatchResult:
         columns: dict[str, Any] = {
             "run": self.runs if self.runs.size else np.arange(len(self)),
             "controller": [self.controller] * len(self),
-            "status": [Status(int(s)).name.lower() for s in self.status],
+            "status": [Status(int(s)).label for s in self.status],
             "steps": self.steps,
         }
         for j, name in enumerate(PARAM_NAMES):

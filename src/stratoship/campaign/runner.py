@@ -64,7 +64,7 @@ __all__ = [
 TRAJECTORY_CHANNELS: Final[tuple[str, ...]] = (
     "x", "y", "psi", "u", "v", "r", "tau_u", "tau_v", "tau_r", "e_x", "e_y", "e_psi",
 )  # fmt: skip
-_STATUS_NAMES: Final = {int(s): s.name.lower().replace("_", "-") for s in Status}
+_STATUS_NAMES: Final = {int(s): s.label for s in Status}
 
 
 @dataclass(frozen=True)

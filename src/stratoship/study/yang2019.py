@@ -533,7 +533,7 @@ def robustness_summary(frame: pd.DataFrame) -> dict[str, dict[str, float]]:
     for law in LAWS:
         sub = frame[frame["controller"] == law]
         n = len(sub)
-        ok = (sub["status"] == Status.OK.name.lower()).to_numpy()
+        ok = (sub["status"] == Status.OK.label).to_numpy()
         settle = sub["settling_time"].to_numpy(dtype=np.float64)
         settled = ok & np.isfinite(settle)
         st = settle[settled]
@@ -1270,7 +1270,7 @@ def sensitivity(scenario: Scenario, *, seed: int = 0) -> list[dict[str, float | 
             "parameter": parameter,
             "value": value_text,
             "baseline": "yes" if is_base else "no",
-            "status": result.status.name.lower(),
+            "status": result.status.label,
         }
         row.update({k: float(metrics.get(k, math.nan)) for k in SENSITIVITY_METRICS})
         rows.append(row)
