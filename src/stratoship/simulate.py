@@ -11,7 +11,7 @@ from stratoship.result import BatchResult
 from stratoship.scenario import Scenario
 from stratoship.uncertainty import Draws, draw_runs
 
-__all__ = ["draw", "draw_plants", "simulate"]
+__all__ = ["draw", "draw_plants", "simulate", "simulate_draws"]
 
 
 def draw(
@@ -90,6 +90,36 @@ def simulate(
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
     draws = draw(scenario, seed=seed, stop=runs, nominal=nominal)
+    return simulate_draws(scenario, law, draws, save=save)
+
+
+def simulate_draws(
+    scenario: Scenario,
+    law: Controller,
+    draws: Draws,
+    *,
+    save: SavePolicy | None = None,
+    parallel: bool = True,
+) -> BatchResult:
+    """Simulate given draws of a scenario under one law: the engine plus derived metrics.
+
+    The step :func:`simulate` and the campaign chunks share.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    law : Controller
+    draws : Draws
+        The runs' airships, initial states and targets (:func:`draw`).
+    save : SavePolicy, optional
+        What to keep (default: every sample of every signal).
+    parallel : bool
+        Spread the runs over the cores (default) or run them on the calling thread.
+
+    Returns
+    -------
+    BatchResult
+    """
     out = run_batch(
         plant=draws.params,
         nominal=scenario.params,
@@ -107,6 +137,7 @@ def simulate(
         limits=scenario.limits,
         tolerances=scenario.tolerances,
         save=save,
+        parallel=parallel,
     )
     metrics = {name: out.metrics[:, j].copy() for j, name in enumerate(METRIC_NAMES)}
     extra = derived(metrics, law, tolerances=scenario.tolerances)

@@ -38,10 +38,9 @@ import pandas as pd
 
 from stratoship.campaign.store import FORMAT, CampaignError, CampaignStore, scenario_digest
 from stratoship.control import CONTROLLERS
-from stratoship.engine import CHANNELS, METRIC_NAMES, MetricsOnly, Status, Trajectories, run_batch
-from stratoship.metrics import derived
+from stratoship.engine import CHANNELS, MetricsOnly, Status, Trajectories
 from stratoship.scenario import Scenario
-from stratoship.simulate import draw
+from stratoship.simulate import draw, simulate_draws
 from stratoship.uncertainty import Draws
 
 if TYPE_CHECKING:
@@ -195,15 +194,8 @@ def simulate_chunk(
     sc = _scenario(scenario) if isinstance(scenario, str) else scenario
     law = sc.law(controller)
     d = draws if draws is not None else draw(sc, seed=seed, start=start, stop=stop)
-    out = run_batch(
-        plant=d.params, nominal=sc.params, controller=law, aero=sc.aero,
-        disturbance=sc.disturbance, eta0=d.eta0, nu0=d.nu0, eta_d=d.eta_d, rho=sc.rho,
-        duration=sc.duration, dt=sc.dt, substeps=sc.substeps, wind=sc.wind, limits=sc.limits,
-        tolerances=sc.tolerances, save=Trajectories(every) if every > 0 else MetricsOnly(),
-        parallel=parallel,
-    )  # fmt: skip
-    metrics = {name: out.metrics[:, j] for j, name in enumerate(METRIC_NAMES)}
-    extra = derived(metrics, law, tolerances=sc.tolerances)
+    save = Trajectories(every) if every > 0 else MetricsOnly()
+    out = simulate_draws(sc, law, d, save=save, parallel=parallel)
     n = stop - start
     columns: dict[str, Any] = {
         "controller": np.full(n, controller, dtype=object),
@@ -211,8 +203,10 @@ def simulate_chunk(
         "status": np.array([_STATUS_NAMES[int(s)] for s in out.status], dtype=object),
         "steps": out.steps,
         **d.columns(),
-        **metrics,
-        **{k: np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for k, v in extra.items()},
+        **{
+            k: np.broadcast_to(np.asarray(v, dtype=np.float64), (n,))
+            for k, v in out.metrics.items()
+        },
     }
     table = pd.DataFrame(columns)
     trajectories = None
