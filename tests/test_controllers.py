@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from stratoship import reference as ref
 from stratoship.control import FLSFTSMC, NTSMC, SMC, FuzzyApproximator, finite_time
 from stratoship.control.base import sig
-from stratoship.control.fuzzy import DEFAULT_INPUT_SCALE, fls_basis
+from stratoship.control.fuzzy import DEFAULT_INPUT_SCALE, fls_basis, kernel_tables
 from stratoship.control.ntsmc import ntsmc_axis
 from stratoship.disturbances import Disturbance, yang2019_disturbance
 from stratoship.engine import CHANNELS, METRIC_NAMES, Tolerances, run_batch
@@ -98,11 +98,15 @@ def test_ntsmc_axis_at_rest_on_the_target() -> None:
 # ----------------------------------------------------------------------------- fuzzy basis
 
 
-def _kernel_basis(fls: FuzzyApproximator, x: FloatArray) -> FloatArray:
-    centres_T = np.ascontiguousarray(fls.centres().T)
-    inv_width_T = np.ascontiguousarray(fls.inv_width().T)
+def _kernel_basis(fls: FuzzyApproximator, x: FloatArray, *, affine: bool = True) -> FloatArray:
+    """The compiled basis: the engine's affine form, or the general per-rule-width form."""
+    if affine:
+        centres, inv_width, in_scale = kernel_tables(fls.centres(), fls.inv_width(), fls.in_scale())
+        assert inv_width.shape == (fls.n_rules, 0)
+    else:
+        centres, inv_width, in_scale = fls.centres(), fls.inv_width(), fls.in_scale()
     xi = np.empty(fls.n_rules)
-    fls_basis(x * fls.in_scale(), centres_T, inv_width_T, np.empty(fls.n_rules), xi)
+    fls_basis(x * in_scale, centres, inv_width, np.empty(fls.n_rules), xi)
     return xi
 
 
@@ -125,11 +129,15 @@ def test_basis_never_0_over_0_and_is_a_partition_of_unity(
     assert np.all(np.isfinite(xi))
     assert np.all(xi >= 0.0)
     assert abs(xi.sum() - 1.0) <= 1e-12
-    xi_kernel = _kernel_basis(fls, x)
-    assert abs(xi_kernel.sum() - 1.0) <= 1e-12
-    # squared distances reach ~1e7 at distance 1e3: summation order (kernel vs NumPy) moves
-    # them by ~1e7 * 16 eps ~ 4e-8 absolute, hence relative in exp(-d): rtol 1e-7 there
-    np.testing.assert_allclose(xi_kernel, xi, rtol=1e-10 if distance < 1e3 else 1e-7, atol=1e-15)
+    for affine in (True, False):
+        xi_kernel = _kernel_basis(fls, x, affine=affine)
+        assert np.all(xi_kernel >= 0.0)
+        assert abs(xi_kernel.sum() - 1.0) <= 1e-12
+        # squared distances reach ~1e7 at distance 1e3: summation order (kernel vs NumPy)
+        # moves them by ~1e7 * 16 eps ~ 4e-8 absolute, hence relative in exp(-d): rtol 1e-7
+        # there (the affine form drops the common |z|^2 and so loses less)
+        rtol = 1e-10 if distance < 1e3 else 1e-7
+        np.testing.assert_allclose(xi_kernel, xi, rtol=rtol, atol=1e-15)
     if distance == 1e3:
         # the naive product form does underflow there: the test is not vacuous
         z = x / np.array(DEFAULT_INPUT_SCALE)

@@ -42,7 +42,7 @@ from stratoship.control.base import (
     N_FLS_INPUTS,
     Controller,
 )
-from stratoship.control.fuzzy import adapt, fls_basis, fls_output
+from stratoship.control.fuzzy import adapt, fls_basis, fls_output, kernel_tables
 from stratoship.control.ntsmc import ntsmc_axis
 from stratoship.control.smc import smc_axis
 from stratoship.disturbances import Disturbance
@@ -337,9 +337,9 @@ def _run(
     beta_W = gains[15]
     wind_x = wind[0]
     wind_y = wind[1]
-    n_rules = centres.shape[1]
+    n_rules = theta.shape[1]
     xi = np.zeros(n_rules)
-    dist_rules = np.zeros(n_rules)
+    logits = np.zeros(n_rules)
     z = np.zeros(N_FLS_INPUTS)
     tol = np.array([pos_tol, pos_tol, yaw_tol])
 
@@ -403,7 +403,7 @@ def _run(
                 z[6] = x * in_scale[6]
                 z[7] = y * in_scale[7]
                 z[8] = psi * in_scale[8]
-                fls_basis(z, centres, inv_width, dist_rules, xi)
+                fls_basis(z, centres, inv_width, logits, xi)
                 fh[0], fh[1], fh[2] = fls_output(theta, xi)
                 for i in range(3):
                     a[i] -= fh[i]
@@ -534,8 +534,11 @@ def _run(
             y += w * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1])
             dpsi = w * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2])
             psi += dpsi
-            cpsi = math.cos(psi)
-            spsi = math.sin(psi)
+            cpsi, spsi = rotate_small(cpsi, spsi, dpsi)
+            # one Newton step on 1/|(c, s)| keeps the pair on the unit circle
+            norm = 1.5 - 0.5 * (cpsi * cpsi + spsi * spsi)
+            cpsi *= norm
+            spsi *= norm
             u += w * (d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3])
             v += w * (d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4])
             r += w * (d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5])
@@ -577,8 +580,8 @@ def _run(
 
 
 #: The read-only inputs shared by every run of a batch, packed as one tuple for the kernels:
-#: ``(p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres_T,
-#: inv_width_T, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
+#: ``(p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres,
+#: inv_width, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
 #: pos_tol, yaw_tol, every)`` (see :func:`_run`; ``theta0`` of shape (n_rules, 3)).
 BatchInputs = tuple[Any, ...]
 
@@ -594,13 +597,13 @@ def _run_member(
     met: FloatArray,
 ) -> tuple[int, int]:
     """Run member ``n`` of a batch (its own copy of the FLS weights)."""
-    (p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres_T,
-     inv_width_T, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
+    (p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres,
+     inv_width, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
      pos_tol, yaw_tol, every) = shared  # fmt: skip
     theta = np.ascontiguousarray(theta0.T)
     return _run(
         x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
-        kind, gains, centres_T, inv_width_T, in_scale, theta, dt, n_steps, substeps, tau_max,
+        kind, gains, centres, inv_width, in_scale, theta, dt, n_steps, substeps, tau_max,
         max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
     )  # fmt: skip
 
@@ -759,13 +762,7 @@ def run_batch(
     every = save.every
     n_rows = n_steps // every + 1 if every > 0 else 0
     pack = controller.pack()
-    centres, inv_width, in_scale = pack.centres, pack.inv_width, pack.in_scale
-    if centres.shape[0] > 0 and np.all(inv_width == inv_width[0]):
-        # each input's width is the same for every rule: fold 1/b_j into the input scale
-        # and the centres (exact for the default unit widths), saving a multiply per term
-        in_scale = in_scale * inv_width[0]
-        centres = centres * inv_width[0]
-        inv_width = np.zeros((0, centres.shape[1]))
+    centres, inv_width, in_scale = kernel_tables(pack.centres, pack.inv_width, pack.in_scale)
     aero_pack = aero.pack()
     traj = np.empty((n_runs, n_rows, _N_CH))
     met = np.empty((n_runs, _N_MET))
@@ -775,7 +772,7 @@ def run_batch(
         nominal.to_array(), float(rho), np.array(wind, dtype=np.float64), aero_pack.kind,
         aero_pack.coefficients, np.ascontiguousarray(aero_pack.table),
         _disturbance_table(disturbance, float(dt), int(n_steps), int(substeps)), pack.kind,
-        pack.gains, np.ascontiguousarray(centres.T), np.ascontiguousarray(inv_width.T),
+        pack.gains, centres, inv_width,
         in_scale, np.ascontiguousarray(pack.theta0), float(dt), int(n_steps), int(substeps),
         np.array(limits.tau_max, dtype=np.float64), float(limits.max_speed),
         float(limits.max_yaw_rate), float(tolerances.position), float(tolerances.yaw),

@@ -191,8 +191,6 @@ def switch(s: float, phi: float) -> float:
         if z < -1.0:
             return -1.0
         return z
-    if s > 0.0:
-        return 1.0
-    if s < 0.0:
-        return -1.0
-    return 0.0
+    # sign(s) as a select, not a branch: s changes sign at random in the sliding phase and a
+    # branch would be mispredicted half the time (sign(+-0) = 0, sign(NaN) = NaN, as NumPy)
+    return math.copysign(1.0, s) if s != 0.0 and s == s else s * 0.0

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from numba import njit
 
 from stratoship.control.base import N_FLS_INPUTS
+from stratoship.numerics import exp_nonpositive
 
 __all__ = [
     "DEFAULT_INPUT_SCALE",
@@ -31,6 +32,7 @@ __all__ = [
     "adapt",
     "fls_basis",
     "fls_output",
+    "kernel_tables",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -200,52 +202,124 @@ def _check_inputs(n: int) -> None:
         )
 
 
+def kernel_tables(
+    centres: FloatArray, inv_width: FloatArray, in_scale: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The rule tables in the form :func:`fls_basis` takes.
+
+    When each input's width is the same for every rule (always so for
+    :class:`FuzzyApproximator`), ``1 / b_j`` is folded into the input scale and the centres
+    (exact for the default unit widths), and the centres become the affine form of the
+    logits (see :func:`fls_basis`); otherwise the tables pass through.
+
+    Parameters
+    ----------
+    centres, inv_width : numpy.ndarray, shape (n_rules, n_inputs)
+        Rule centres (normalised units) and reciprocal widths.
+    in_scale : numpy.ndarray, shape (n_inputs,)
+        Reciprocal input scales.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(centres, inv_width, in_scale)``, C-contiguous: shapes (n_rules, n_inputs + 1),
+        (n_rules, 0) and (n_inputs,) in the affine form.
+    """
+    if centres.shape[0] > 0 and np.all(inv_width == inv_width[0]):
+        in_scale = in_scale * inv_width[0]
+        c = centres * inv_width[0]
+        centres = np.hstack([2.0 * c, -(c * c).sum(axis=1, keepdims=True)])
+        inv_width = np.zeros((centres.shape[0], 0))
+    return (
+        np.ascontiguousarray(centres, dtype=np.float64),
+        np.ascontiguousarray(inv_width, dtype=np.float64),
+        np.ascontiguousarray(in_scale, dtype=np.float64),
+    )
+
+
+@njit(cache=True, inline="always")
+def _dot4(z: FloatArray, c: FloatArray, w: FloatArray, n: int, affine: bool) -> float:
+    """``sum_j z_j c_j`` (``affine``) or ``-sum_j ((z_j - c_j) w_j)^2``, j < n.
+
+    Four partial sums, so the chain of dependent additions is a quarter as long.
+    """
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    a3 = 0.0
+    j = 0
+    if affine:
+        while j + 4 <= n:
+            a0 += z[j] * c[j]
+            a1 += z[j + 1] * c[j + 1]
+            a2 += z[j + 2] * c[j + 2]
+            a3 += z[j + 3] * c[j + 3]
+            j += 4
+        while j < n:
+            a0 += z[j] * c[j]
+            j += 1
+    else:
+        while j + 4 <= n:
+            t0 = (z[j] - c[j]) * w[j]
+            t1 = (z[j + 1] - c[j + 1]) * w[j + 1]
+            t2 = (z[j + 2] - c[j + 2]) * w[j + 2]
+            t3 = (z[j + 3] - c[j + 3]) * w[j + 3]
+            a0 -= t0 * t0
+            a1 -= t1 * t1
+            a2 -= t2 * t2
+            a3 -= t3 * t3
+            j += 4
+        while j < n:
+            t0 = (z[j] - c[j]) * w[j]
+            a0 -= t0 * t0
+            j += 1
+    return (a0 + a1) + (a2 + a3)
+
+
 @njit(cache=True, inline="always")
 def fls_basis(
-    z: FloatArray, centres_T: FloatArray, inv_width_T: FloatArray, d: FloatArray, xi: FloatArray
+    z: FloatArray, centres: FloatArray, inv_width: FloatArray, g: FloatArray, xi: FloatArray
 ) -> None:
     """Softmax form of the fuzzy basis xi(x) of (30), written into ``xi``.
 
-    ``xi_l = exp(-d_l) / sum_k exp(-d_k)``, ``d_l = sum_j ((z_j - c_jl) / b_jl)^2``, shifted
-    by ``min_l d_l`` so the largest term is exp(0) = 1: never 0/0, sums to 1.
+    ``xi_l = exp(g_l - max_k g_k) / sum_k exp(g_k - max_k g_k)`` with the logits
+    ``g_l = -d_l``, ``d_l = sum_j ((z_j - c_lj) / b_lj)^2``: the largest term is exp(0) = 1,
+    so the basis is never 0/0 and sums to 1.
 
     Parameters
     ----------
     z : numpy.ndarray, shape (n_inputs,)
         Normalised input.
-    centres_T, inv_width_T : numpy.ndarray, shape (n_inputs, n_rules)
-        Rule centres and reciprocal widths, rules contiguous. ``inv_width_T`` of shape
-        (n_inputs, 0) means the widths are folded into ``z`` and the centres (each input's
-        width the same for every rule: ``z_j / b_j - c_jl / b_j``).
-    d : numpy.ndarray, shape (n_rules,)
-        Scratch space for the distances.
+    centres, inv_width : numpy.ndarray, shape (n_rules, n_inputs)
+        Rule centres and reciprocal widths, one row per rule. When every rule has the same
+        width on each input, the widths are folded into ``z`` and the centres, and
+        ``inv_width`` has shape (n_rules, 0); ``centres`` then holds the affine form of the
+        logits, shape (n_rules, n_inputs + 1): ``2 c_lj`` and a last column
+        ``-sum_j c_lj^2``. The ``-sum_j z_j^2`` that completes ``-d_l`` is the same for
+        every rule and cancels in the softmax, so ``g_l = -sum_j c_lj^2 + sum_j z_j 2 c_lj``
+        (one multiply-add per term).
+    g : numpy.ndarray, shape (n_rules,)
+        Scratch space for the logits.
     xi : numpy.ndarray, shape (n_rules,)
         Output: the basis, non-negative, summing to 1.
     """
-    n, m = centres_T.shape
-    folded = inv_width_T.shape[1] == 0
+    m = centres.shape[0]
+    n = z.shape[0]
+    affine = inv_width.shape[1] == 0
     for ell in range(m):
-        d[ell] = 0.0
-    for j in range(n):
-        zj = z[j]
-        c_j = centres_T[j]
-        if folded:
-            for ell in range(m):
-                t = zj - c_j[ell]
-                d[ell] += t * t
+        c = centres[ell]
+        if affine:
+            g[ell] = c[n] + _dot4(z, c, c, n, True)
         else:
-            w_j = inv_width_T[j]
-            for ell in range(m):
-                t = (zj - c_j[ell]) * w_j[ell]
-                d[ell] += t * t
-    d_min = np.inf
+            g[ell] = _dot4(z, c, inv_width[ell], n, False)
+    g_max = -np.inf
     for ell in range(m):
-        d_min = min(d_min, d[ell])
+        g_max = max(g_max, g[ell])
+    for ell in range(m):  # a loop of its own, free of the sum: LLVM vectorises it
+        xi[ell] = exp_nonpositive(g[ell] - g_max)
     total = 0.0
     for ell in range(m):
-        w = math.exp(d_min - d[ell])
-        xi[ell] = w
-        total += w
+        total += xi[ell]
     inv_total = 1.0 / total
     for ell in range(m):
         xi[ell] *= inv_total

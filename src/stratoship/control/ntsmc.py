@@ -139,11 +139,9 @@ def ntsmc_axis(
     ``|e_dot|^(p/q) = y^p`` and ``|e_dot|^(2 - p/q) = y^(2q - p)`` (integer powers).
     """
     y = abs(e_dot) ** (1.0 / q)
-    pow_pq = y**p
-    pow_2pq = y ** (2 * q - p)
-    if e_dot < 0.0:
-        pow_pq = -pow_pq
-        pow_2pq = -pow_2pq
+    # copysign, not a branch on the sign of e_dot (which chatters in the sliding phase)
+    pow_pq = math.copysign(y**p, e_dot)
+    pow_2pq = math.copysign(y ** (2 * q - p), e_dot)
     s = e + pow_pq / lam
     a = -(q / p) * lam * pow_2pq - kappa * switch(s, phi)
     return a, s
