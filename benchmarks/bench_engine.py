@@ -57,8 +57,8 @@ def main() -> None:
             limits=sc.limits, tolerances=sc.tolerances, save=Trajectories(),
         )  # fmt: skip
 
-    one = best_of(engine_run, 7)
-    whole = best_of(lambda: simulate(sc, controller=args.controller), 5)
+    one = best_of(engine_run, 25)  # best of many: this VM has slow spells of +-30 %
+    whole = best_of(lambda: simulate(sc, controller=args.controller), 10)
     t0 = time.perf_counter()
     simulate_reference(
         plant=plant, nominal=sc.params, controller=law, aero=sc.aero,
@@ -73,7 +73,7 @@ def main() -> None:
 
     simulate(sc, controller=args.controller, runs=8, save=MetricsOnly())
     batch = best_of(
-        lambda: simulate(sc, controller=args.controller, runs=args.runs, save=MetricsOnly()), 2
+        lambda: simulate(sc, controller=args.controller, runs=args.runs, save=MetricsOnly()), 3
     )
     steps = args.runs * sc.n_steps
     print(
