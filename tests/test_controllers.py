@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from stratoship import reference as ref
 from stratoship.control import FLSFTSMC, NTSMC, SMC, FuzzyApproximator, finite_time
-from stratoship.control.base import sig
+from stratoship.control.base import sig, switch
 from stratoship.control.fuzzy import DEFAULT_INPUT_SCALE, fls_basis, kernel_tables
 from stratoship.control.ntsmc import ntsmc_axis
 from stratoship.disturbances import Disturbance, yang2019_disturbance
@@ -93,6 +93,16 @@ def test_ntsmc_axis_at_rest_on_the_target() -> None:
     a, s = ntsmc_axis(0.0, -1.0, 2.0, 5.0, 5, 3, 0.0)  # e_dot < 0: real odd roots
     assert s == pytest.approx(-0.5)
     assert a == pytest.approx(-(3 / 5) * 2.0 * -1.0 + 5.0)
+
+
+def test_switch_is_numpys_sign_and_the_boundary_layer() -> None:
+    """The branch-free sign(s): +-1, 0 at +-0, NaN at NaN; sat(s / phi) with a layer."""
+    s = np.array([-math.inf, -1e300, -2.5, -5e-324, -0.0, 0.0, 5e-324, 3.0, math.inf, math.nan])
+    got = np.array([switch(float(v), 0.0) for v in s])
+    np.testing.assert_array_equal(got, np.sign(s))
+    np.testing.assert_array_equal(got, ref.switch(s, 0.0))
+    layer = np.array([switch(float(v), 2.0) for v in s[:-1]])
+    np.testing.assert_array_equal(layer, np.clip(s[:-1] / 2.0, -1.0, 1.0))
 
 
 # ----------------------------------------------------------------------------- fuzzy basis

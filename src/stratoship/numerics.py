@@ -1,8 +1,8 @@
 """Small compiled numerical kernels that the inner loop needs and libm does not give fast.
 
 ``exp_nonpositive`` is ``exp`` written as plain arithmetic (no library call), so LLVM can
-vectorise a loop of them: the fuzzy basis takes eight per controller sample, and a
-vectorised loop of eight costs about what three ``math.exp`` calls do.
+vectorise a loop of them: the fuzzy basis takes eight per controller sample, and a loop of
+eight costs about half what eight ``math.exp`` calls do (23 against 42 ns, measured).
 
 The algorithm is the textbook one (Cody and Waite reduction, then a polynomial):
 ``x = n ln2 + r`` with ``n`` the nearest integer to ``x / ln2`` and ``|r| <= ln2 / 2``;

@@ -315,7 +315,7 @@ def fls_basis(
     g_max = -np.inf
     for ell in range(m):
         g_max = max(g_max, g[ell])
-    for ell in range(m):  # a loop of its own, free of the sum: LLVM vectorises it
+    for ell in range(m):  # a loop of its own, free of the sum, so LLVM can vectorise it
         xi[ell] = exp_nonpositive(g[ell] - g_max)
     total = 0.0
     for ell in range(m):
