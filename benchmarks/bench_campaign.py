@@ -102,21 +102,24 @@ def main() -> None:
         )
 
         run_campaign(CampaignSpec(sc, ("fls-ftsmc",), runs=2), tmp / "warm-in-process")
-        # best of 3 for the small N (this shared VM is noisy), best of the two 10,000-run
-        # measurements (the whole command above and one in-process) for the reference
-        per_run = {}
-        for m, repeats in ((100 // div, 3), (1_000 // div, 3), (10_000 // div, 1)):
-            costs = []
-            for rep in range(repeats):
+        # The VM's speed drifts by up to +-30 % over minutes: the sizes are measured in turn
+        # (three rounds of N = 100 and 1,000, the 10,000-run one in the middle round) and the
+        # best of each kept; 10,000 also has the whole command's simulation phase above. The
+        # same seed every time, so a repeat simulates the same runs.
+        sizes = (100 // div, 1_000 // div, 10_000 // div)
+        costs: dict[int, list[float]] = {m: [] for m in sizes}
+        for rnd in range(3):
+            for m in sizes:
+                if m == sizes[-1] and rnd != 1:
+                    continue
                 outcome = run_campaign(
-                    CampaignSpec(sc, ("fls-ftsmc",), runs=m, seed=10 + rep),
-                    tmp / f"scale-{m}-{rep}",
+                    CampaignSpec(sc, ("fls-ftsmc",), runs=m, seed=10), tmp / f"scale-{m}-{rnd}"
                 )
-                costs.append(outcome.simulation_seconds / m)
-            per_run[m] = min(costs)
+                costs[m].append(outcome.simulation_seconds / m)
+        per_run = {m: min(c) for m, c in costs.items()}
         per_run[n] = min(per_run[n], sim / n)
         ref = per_run[10_000 // div]
-        print("scaling (simulation phase, in-process, best of 3 / of 2):")
+        print("scaling (simulation phase, in-process, best of 3 / of 2, measured in turn):")
         for m, cost in per_run.items():
             print(
                 f"  N = {m:>6}: {cost * 1e3:6.2f} ms/run  ({cost / ref:4.2f} x the N = 10,000 cost)"
