@@ -102,24 +102,25 @@ def main() -> None:
         )
 
         run_campaign(CampaignSpec(sc, ("fls-ftsmc",), runs=2), tmp / "warm-in-process")
-        # The VM's speed drifts by up to +-30 % over minutes: the sizes are measured in turn
-        # (three rounds of N = 100 and 1,000, the 10,000-run one in the middle round) and the
-        # best of each kept; 10,000 also has the whole command's simulation phase above. The
-        # same seed every time, so a repeat simulates the same runs.
+        # The VM's speed drifts by up to +-30 % over minutes: the sizes are measured in turn,
+        # three rounds of (N = 100 three times, N = 1,000 once) with the 10,000-run one in the
+        # middle round, and the best of each kept (a 100-run campaign takes half a second,
+        # short enough to land in a slow spell whole); 10,000 also has the whole command's
+        # simulation phase above. The same seed every time: a repeat simulates the same runs.
         sizes = (100 // div, 1_000 // div, 10_000 // div)
         costs: dict[int, list[float]] = {m: [] for m in sizes}
         for rnd in range(3):
-            for m in sizes:
-                if m == sizes[-1] and rnd != 1:
-                    continue
-                outcome = run_campaign(
-                    CampaignSpec(sc, ("fls-ftsmc",), runs=m, seed=10), tmp / f"scale-{m}-{rnd}"
-                )
-                costs[m].append(outcome.simulation_seconds / m)
+            for m, repeats in zip(sizes, (3, 1, 1 if rnd == 1 else 0), strict=True):
+                for rep in range(repeats):
+                    outcome = run_campaign(
+                        CampaignSpec(sc, ("fls-ftsmc",), runs=m, seed=10),
+                        tmp / f"scale-{m}-{rnd}-{rep}",
+                    )
+                    costs[m].append(outcome.simulation_seconds / m)
         per_run = {m: min(c) for m, c in costs.items()}
         per_run[n] = min(per_run[n], sim / n)
         ref = per_run[10_000 // div]
-        print("scaling (simulation phase, in-process, best of 3 / of 2, measured in turn):")
+        print("scaling (simulation phase, in-process, best of 9 / 3 / 2, measured in turn):")
         for m, cost in per_run.items():
             print(
                 f"  N = {m:>6}: {cost * 1e3:6.2f} ms/run  ({cost / ref:4.2f} x the N = 10,000 cost)"
