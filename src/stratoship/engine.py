@@ -17,7 +17,10 @@ and leaves NaN in the rest of its rows; the other runs are unaffected.
 Speed: tau_d(t) is the same for every run, so it is tabulated once per batch at the RK4
 stage times; the per-run loop is compiled with floating-point contraction (fused
 multiply-add) allowed, which changes results by rounding only (one rounding fewer per
-``a * b + c``) and never reorders sums. NaN and infinity keep their IEEE meaning.
+``a * b + c``) and never reorders sums. NaN and infinity keep their IEEE meaning. The
+heading's cos/sin are computed once per run and then carried from step to step by the RK4's
+own small-angle rotation (renormalised), so the loop calls no cos/sin; docs/model.md has the
+rest of the speed notes (the fuzzy basis, the branch-free sign).
 """
 
 from __future__ import annotations
