@@ -11,8 +11,8 @@ lanes, with and without fused multiply-add contraction:
 * whether lanes 0-7 of a 16-lane run are bit-identical to the same run alone (L = 1), the
   engine's determinism contract (a run's result must not depend on the batch).
 
-Measured on the 2-core development VM (docs/campaigns.md): about 90 ns per run-step at 16-64
-lanes against the engine's ~270 ns; bit-identical across lane counts only without
+Measured on the 2-core development VM (docs/campaigns.md): 80-112 ns per run-step at 16-64
+lanes against the engine's 244 ns; bit-identical across lane counts only without
 contraction (LLVM contracts the scalar and the vector code differently).
 """
 
