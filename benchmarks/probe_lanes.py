@@ -5,15 +5,17 @@ representative closed loop (the yang2019 FLS-FTSMC law with its eight-rule basis
 surface with its ``pow``, the RK4 plant with the default aerodynamics) written with the runs
 innermost ("lanes") in one flat work array, so LLVM vectorises the loops over runs. No
 metrics, logging or status, so its figures are a floor. It prints, for L = 1, 16 and 64
-lanes, with and without fused multiply-add contraction:
+lanes, with and without fused multiply-add contraction, and with the lane count compiled
+in as a constant or read at run time (one kernel for every L):
 
 * the cost per run-step on one core, beside the engine's own (a serial 64-run batch);
 * whether lanes 0-7 of a 16-lane run are bit-identical to the same run alone (L = 1), the
   engine's determinism contract (a run's result must not depend on the batch).
 
-Measured on the 2-core development VM (docs/campaigns.md): 80-112 ns per run-step at 16-64
-lanes against the engine's 244 ns; bit-identical across lane counts only without
-contraction (LLVM contracts the scalar and the vector code differently).
+Measured on the 2-core development VM (docs/campaigns.md): 80-107 ns per run-step at 16-64
+lanes against the engine's 242 ns. With the lane count compiled in, a run is bit-identical
+across lane counts only without contraction (LLVM contracts the scalar and the vector code
+differently); read at run time it is bit-identical, but one lane costs 2.5x the engine.
 """
 
 from __future__ import annotations
@@ -31,8 +33,11 @@ from numba import njit
 
 from stratoship.numerics import exp_nonpositive
 
-L = int(os.environ.get("PROBE_LANES", "1"))
+LANES = int(os.environ.get("PROBE_LANES", "1"))
 _FASTMATH = {"contract"} if os.environ.get("PROBE_CONTRACT", "1") == "1" else set()
+#: read the lane count from the work array at run time (one compiled kernel for every L)
+#: instead of compiling it in as a constant
+_RUNTIME = os.environ.get("PROBE_RUNTIME_LANES", "0") == "1"
 
 
 M = 8  # rules
@@ -107,6 +112,7 @@ NW = TH0 + 3 * M
 @njit(fastmath=_FASTMATH, error_model="numpy")
 def derivative(W, src_u, src_v, src_r, src_c, src_s, f, p):
     """Right-hand side for every lane: reads the stage state, writes DU.. DP."""
+    L = W.shape[0] // NW if _RUNTIME else LANES
     m, m_u, m_v, x_G, y_G = p[0], p[1], p[2], p[5], p[6]
     m11, m12, m13, m21, m22, m23, m31, m32, m33 = (
         p[9],
@@ -146,6 +152,7 @@ def derivative(W, src_u, src_v, src_r, src_c, src_s, f, p):
 @njit(fastmath=_FASTMATH, error_model="numpy")
 def stage_state(W, hh):
     """UU.. SS = state + hh * D (the next stage's input), rotating the heading."""
+    L = W.shape[0] // NW if _RUNTIME else LANES
     for n in range(L):
         W[UU * L + n] = W[U * L + n] + hh * W[DU * L + n]
         W[VV * L + n] = W[V * L + n] + hh * W[DV * L + n]
@@ -162,6 +169,7 @@ def stage_state(W, hh):
 
 @njit(fastmath=_FASTMATH, error_model="numpy")
 def accumulate(W, wgt, first):
+    L = W.shape[0] // NW if _RUNTIME else LANES
     for n in range(L):
         if first:
             W[ACCX * L + n] = wgt * W[DX * L + n]
@@ -181,6 +189,7 @@ def accumulate(W, wgt, first):
 
 @njit(fastmath=_FASTMATH, error_model="numpy")
 def step(W, Cf, sc, p, eta_d, f, dt, inv_q, lam, kap, qp, g_w, b_w):
+    L = W.shape[0] // NW if _RUNTIME else LANES
     # ---- controller
     for n in range(L):
         c = W[C * L + n]
@@ -313,10 +322,10 @@ def _worker(lane: int | None, out: Path) -> None:
     rng = np.random.default_rng(0)
     x0 = rng.uniform(-2000.0, 0.0, 16)
     y0 = rng.uniform(-2000.0, 0.0, 16)
-    W = np.zeros(NW * L)
-    W[X * L : (X + 1) * L] = x0[lane] if lane is not None else np.resize(x0, L)
-    W[Y * L : (Y + 1) * L] = y0[lane] if lane is not None else np.resize(y0, L)
-    W[C * L : (C + 1) * L] = 1.0
+    W = np.zeros(NW * LANES)
+    W[X * LANES : (X + 1) * LANES] = x0[lane] if lane is not None else np.resize(x0, LANES)
+    W[Y * LANES : (Y + 1) * LANES] = y0[lane] if lane is not None else np.resize(y0, LANES)
+    W[C * LANES : (C + 1) * LANES] = 1.0
     Cf = rng.uniform(-1.0, 1.0, (M, NZ + 1))
     scale = [2000, 2000, 3.14, 100, 100, 1, 2000, 2000, 3.14, 100, 100, 1, 10, 10, 1.0]
     sc = 1.0 / np.array(scale)
@@ -338,13 +347,18 @@ def _worker(lane: int | None, out: Path) -> None:
         t0 = time.thread_time()
         run(w, *fixed, n_steps, *gains)
         best = min(best, time.thread_time() - t0)
-    state = w.reshape(NW, L)
+    state = w.reshape(NW, LANES)
     np.save(out, state[:, 0] if lane is not None else state)
-    print(f"{best / n_steps / L * 1e9:.1f}")
+    print(f"{best / n_steps / LANES * 1e9:.1f}")
 
 
-def _spawn(lanes: int, contract: bool, lane: int | None, out: Path) -> float:
-    env = {**os.environ, "PROBE_LANES": str(lanes), "PROBE_CONTRACT": "1" if contract else "0"}
+def _spawn(lanes: int, contract: bool, runtime: bool, lane: int | None, out: Path) -> float:
+    env = {
+        **os.environ,
+        "PROBE_LANES": str(lanes),
+        "PROBE_CONTRACT": "1" if contract else "0",
+        "PROBE_RUNTIME_LANES": "1" if runtime else "0",
+    }
     cmd = [sys.executable, __file__, "--worker", str(out)] + (
         [str(lane)] if lane is not None else []
     )
@@ -376,22 +390,25 @@ def main() -> None:
     print(f"engine, serial 64-run batch      : {_engine_ns_per_step():6.1f} ns per run-step")
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        for contract in (True, False):
-            label = "with FMA contraction" if contract else "without contraction"
+        configs = (
+            (True, False, "contraction, L compiled in"),
+            (False, False, "no contraction, L compiled in"),
+            (True, True, "contraction, L at run time"),
+        )
+        for contract, runtime, label in configs:
+            tag = f"c{contract:d}r{runtime:d}"
             costs = {
-                n: _spawn(n, contract, None, tmp / f"c{contract}-L{n}.npy") for n in (1, 16, 64)
+                n: _spawn(n, contract, runtime, None, tmp / f"{tag}-L{n}.npy") for n in (1, 16, 64)
             }
-            batch = np.load(tmp / f"c{contract}-L16.npy")
-            alone = [
-                (
-                    _spawn(1, contract, k, tmp / f"c{contract}-k{k}.npy"),
-                    np.load(tmp / f"c{contract}-k{k}.npy"),
-                )[1]
-                for k in range(8)
-            ]
-            same = sum(np.array_equal(batch[:, k], a, equal_nan=True) for k, a in enumerate(alone))
+            batch = np.load(tmp / f"{tag}-L16.npy")
+            same = 0
+            for k in range(8):
+                _spawn(1, contract, runtime, k, tmp / f"{tag}-k{k}.npy")
+                same += np.array_equal(
+                    batch[:, k], np.load(tmp / f"{tag}-k{k}.npy"), equal_nan=True
+                )
             print(
-                f"lanes, {label:21s}: L = 1 / 16 / 64: "
+                f"lanes, {label:30s}: L = 1 / 16 / 64: "
                 + " / ".join(f"{costs[n]:.1f}" for n in (1, 16, 64))
                 + f" ns per run-step; {same} of 8 lanes bit-identical to the run alone"
             )
