@@ -155,6 +155,24 @@ def test_basis_never_0_over_0_and_is_a_partition_of_unity(
         assert naive.sum() == 0.0
 
 
+def test_kernel_tables_pass_per_rule_widths_through() -> None:
+    """Widths that differ between rules cannot be folded: the general form, same basis."""
+    fls = FuzzyApproximator(n_rules=6)
+    rng = np.random.default_rng(3)
+    inv_width = rng.uniform(0.5, 2.0, (6, 15))
+    centres, iw, in_scale = kernel_tables(fls.centres(), inv_width, fls.in_scale())
+    assert centres.shape == (6, 15)
+    np.testing.assert_array_equal(iw, inv_width)
+    np.testing.assert_array_equal(in_scale, fls.in_scale())
+    x = rng.uniform(-1.0, 1.0, 15) * np.array(DEFAULT_INPUT_SCALE)
+    xi = np.empty(6)
+    fls_basis(x * in_scale, centres, iw, np.empty(6), xi)
+    z = x * fls.in_scale()
+    d = (((z[None, :] - fls.centres()) * inv_width) ** 2).sum(axis=1)
+    expected = np.exp(d.min() - d) / np.exp(d.min() - d).sum()
+    np.testing.assert_allclose(xi, expected, rtol=1e-12, atol=1e-15)
+
+
 def test_fls_fits_a_smooth_function_better_with_more_rules() -> None:
     """Offline least squares (31) of f(x) = sin(x1) cos(x2) on [-1, 1]^2.
 
