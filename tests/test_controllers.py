@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from stratoship import reference as ref
 from stratoship.control import FLSFTSMC, NTSMC, SMC, FuzzyApproximator, finite_time
 from stratoship.control.base import sig, switch
+from stratoship.control.fls_ftsmc import N_MERGED_INPUTS, merged_logit_table
 from stratoship.control.fuzzy import DEFAULT_INPUT_SCALE, fls_basis, kernel_tables
 from stratoship.control.ntsmc import ntsmc_axis
 from stratoship.disturbances import Disturbance, yang2019_disturbance
@@ -171,6 +172,34 @@ def test_kernel_tables_pass_per_rule_widths_through() -> None:
     d = (((z[None, :] - fls.centres()) * inv_width) ** 2).sum(axis=1)
     expected = np.exp(d.min() - d) / np.exp(d.min() - d).sum()
     np.testing.assert_allclose(xi, expected, rtol=1e-12, atol=1e-15)
+
+
+@settings(deadline=None, max_examples=50)
+@given(
+    state=st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12),
+    target=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
+)
+def test_merged_logits_equal_the_paper_inputs(state: list[float], target: list[float]) -> None:
+    """The 10 merged inputs give the paper's 15-input basis (e_dot = eta_dot, e = eta - eta_d)."""
+    fls = FuzzyApproximator()
+    centres, inv_width, in_scale = kernel_tables(fls.centres(), fls.inv_width(), fls.in_scale())
+    s = np.array(state)
+    eta = s[0:3] * np.array([3000.0, 3000.0, 3.0])
+    eta_dot = s[3:6] * np.array([100.0, 100.0, 1.0])
+    eta_ddot = s[6:9] * np.array([10.0, 10.0, 1.0])
+    eta_d = np.array(target) * np.array([3000.0, 3000.0, 3.0])
+    e = eta - eta_d
+    e[2] = (e[2] + np.pi) % (2.0 * np.pi) - np.pi  # the yaw error is wrapped, psi is not
+    x = np.concatenate([e, eta_dot, eta, eta_dot, eta_ddot])
+    xi_paper = np.empty(fls.n_rules)
+    fls_basis(x * in_scale, centres, inv_width, np.empty(fls.n_rules), xi_paper)
+    table = np.empty((fls.n_rules, N_MERGED_INPUTS + 1))
+    merged_logit_table(centres, in_scale, eta_d, table)
+    w = np.concatenate([eta[:2], [e[2], eta[2]], eta_dot, eta_ddot])
+    xi_merged = np.empty(fls.n_rules)
+    fls_basis(w, table, inv_width, np.empty(fls.n_rules), xi_merged)
+    np.testing.assert_allclose(xi_merged, xi_paper, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(xi_paper, fls.basis(x), rtol=1e-10, atol=1e-15)
 
 
 def test_fls_fits_a_smooth_function_better_with_more_rules() -> None:

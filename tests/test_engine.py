@@ -158,6 +158,19 @@ def test_bitwise_determinism_and_batch_independence(controller: Controller) -> N
     assert not np.array_equal(first.trajectories[0], first.trajectories[1])
 
 
+def test_read_only_inputs_give_the_same_bits() -> None:
+    """A read-only array is another numba type; the engine copies, so one kernel runs both."""
+    plants = np.array([p.to_array() for p in _plants(2)])
+    eta_d = np.array([[0.0, 0.0, 0.0], [10.0, -5.0, 0.1]])
+    kwargs = {**YANG2019, "duration": 5.0}
+    writable = run_batch(plant=plants, controller=FLSFTSMC(), **{**kwargs, "eta_d": eta_d})
+    plants.flags.writeable = False
+    eta_d.flags.writeable = False
+    frozen = run_batch(plant=plants, controller=FLSFTSMC(), **{**kwargs, "eta_d": eta_d})
+    for i in range(2):
+        _assert_same(writable, i, frozen, i)
+
+
 def test_a_failing_run_never_stops_the_batch() -> None:
     """Absurd velocity (DIVERGED) and a vanishing yaw inertia (NON_FINITE) in one batch."""
     base = NOMINAL.to_array()

@@ -45,6 +45,7 @@ from stratoship.control.base import (
     N_FLS_INPUTS,
     Controller,
 )
+from stratoship.control.fls_ftsmc import N_MERGED_INPUTS, merged_logit_table
 from stratoship.control.fuzzy import adapt, fls_basis, fls_output, kernel_tables
 from stratoship.control.ntsmc import ntsmc_axis
 from stratoship.control.smc import smc_axis
@@ -344,6 +345,12 @@ def _run(
     xi = np.zeros(n_rules)
     logits = np.zeros(n_rules)
     z = np.zeros(N_FLS_INPUTS)
+    # equal widths (the affine form): the 15 inputs merge into 10, one table per run
+    merged = kind == KIND_FLS_FTSMC and inv_width.shape[1] == 0
+    table = np.zeros((n_rules, N_MERGED_INPUTS + 1))
+    w_in = np.zeros(N_MERGED_INPUTS)
+    if merged:
+        merged_logit_table(centres, in_scale, eta_d, table)
     tol = np.array([pos_tol, pos_tol, yaw_tol])
 
     K23 = p[8] ** (2.0 / 3.0)
@@ -397,16 +404,27 @@ def _run(
                 a[i], s_v[i] = ntsmc_axis(e[i], ed[i], gains[i], gains[3 + i], p_int, q_int,
                                           gains[11 + i])  # fmt: skip
             if kind == KIND_FLS_FTSMC:
-                for i in range(3):
-                    z[i] = e[i] * in_scale[i]
-                    z[3 + i] = ed[i] * in_scale[3 + i]
-                    z[9 + i] = ed[i] * in_scale[9 + i]
-                    # eta_ddot by backward difference of the measured eta_dot
-                    z[12 + i] = ((ed[i] - ed_prev[i]) * inv_dt if k > 0 else 0.0) * in_scale[12 + i]
-                z[6] = x * in_scale[6]
-                z[7] = y * in_scale[7]
-                z[8] = psi * in_scale[8]
-                fls_basis(z, centres, inv_width, logits, xi)
+                if merged:  # w = [x, y, e_psi, psi, eta_dot, eta_ddot] (merged_logit_table)
+                    w_in[0] = x
+                    w_in[1] = y
+                    w_in[2] = e[2]
+                    w_in[3] = psi
+                    for i in range(3):
+                        w_in[4 + i] = ed[i]
+                        # eta_ddot by backward difference of the measured eta_dot
+                        w_in[7 + i] = (ed[i] - ed_prev[i]) * inv_dt if k > 0 else 0.0
+                    fls_basis(w_in, table, inv_width, logits, xi)
+                else:  # the paper's x = [e, e_dot, eta, eta_dot, eta_ddot], scaled
+                    for i in range(3):
+                        z[i] = e[i] * in_scale[i]
+                        z[3 + i] = ed[i] * in_scale[3 + i]
+                        z[9 + i] = ed[i] * in_scale[9 + i]
+                        edd = (ed[i] - ed_prev[i]) * inv_dt if k > 0 else 0.0
+                        z[12 + i] = edd * in_scale[12 + i]
+                    z[6] = x * in_scale[6]
+                    z[7] = y * in_scale[7]
+                    z[8] = psi * in_scale[8]
+                    fls_basis(z, centres, inv_width, logits, xi)
                 fh[0], fh[1], fh[2] = fls_output(theta, xi)
                 for i in range(3):
                     a[i] -= fh[i]
@@ -666,7 +684,9 @@ def _as_rows(name: str, value: npt.ArrayLike, n_runs: int, width: int) -> FloatA
         )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist() if arr.size <= 12 else '...'}")
-    return np.ascontiguousarray(arr)
+    # always a fresh, writable C array: a read-only broadcast view (what one run's rows
+    # would be) is another numba type, so another compiled kernel, whose rounding may differ
+    return np.array(arr, dtype=np.float64, order="C", copy=True)
 
 
 def run_batch(
@@ -782,6 +802,7 @@ def run_batch(
         int(every),
     )  # fmt: skip
     kernel = _batch_kernel if parallel else _batch_kernel_serial
-    kernel(x0, eta_d_a, np.ascontiguousarray(plant_arr), shared, traj, met, status, steps)
+    plants = np.array(plant_arr, dtype=np.float64, order="C", copy=True)  # writable, as _as_rows
+    kernel(x0, eta_d_a, plants, shared, traj, met, status, steps)
     t = np.arange(n_rows, dtype=np.float64) * (dt * every) if every > 0 else np.zeros(0)
     return BatchArrays(t=t, trajectories=traj, metrics=met, status=status, steps=steps)

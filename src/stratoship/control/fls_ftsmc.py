@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
+import numpy.typing as npt
+from numba import njit
 
 from stratoship.control.base import (
     KIND_FLS_FTSMC,
@@ -18,7 +20,10 @@ from stratoship.control.base import (
 from stratoship.control.fuzzy import FuzzyApproximator, _check_inputs
 from stratoship.control.ntsmc import NTSMC
 
-__all__ = ["FLSFTSMC"]
+__all__ = ["FLSFTSMC", "N_MERGED_INPUTS", "merged_logit_table"]
+
+#: Inputs of the merged affine logits: x, y, e_psi, psi, eta_dot (3), eta_ddot (3).
+N_MERGED_INPUTS = 10
 
 Inertia = Literal["nominal", "identity"]
 
@@ -86,3 +91,44 @@ class FLSFTSMC(Controller):
         out["inertia"] = self.inertia
         out["fls"] = self.fls.gains_dict()
         return out
+
+
+@njit(cache=True)
+def merged_logit_table(
+    centres: npt.NDArray[np.float64],
+    in_scale: npt.NDArray[np.float64],
+    eta_d: npt.NDArray[np.float64],
+    out: npt.NDArray[np.float64],
+) -> None:
+    """The affine fuzzy logits of the paper's 15 inputs, as 10 inputs, into ``out``.
+
+    The paper's input ``x = [e, e_dot, eta, eta_dot, eta_ddot]`` repeats itself: with a fixed
+    target ``e_dot = eta_dot``, and ``e = eta - eta_d`` on x and y (not on the yaw, whose
+    error is wrapped). The logit ``g_l = c0_l + sum_j x_j s_j C_lj`` of the affine form
+    (:func:`stratoship.control.fuzzy.fls_basis`) is therefore, exactly in exact arithmetic,
+    ``g_l = k_l + sum_j w_j B_lj`` over the 10 inputs
+    ``w = [x, y, e_psi, psi, eta_dot (3), eta_ddot (3)]`` (m, m, rad, rad, m/s, m/s,
+    rad/s, m/s^2, m/s^2, rad/s^2), with the scales folded into ``B`` and the target into
+    ``k``. One run's table, since ``k`` holds its target.
+
+    Parameters
+    ----------
+    centres : numpy.ndarray, shape (n_rules, 16)
+        The affine form of :func:`stratoship.control.fuzzy.kernel_tables`.
+    in_scale : numpy.ndarray, shape (15,)
+        Its (width-folded) reciprocal input scales.
+    eta_d : numpy.ndarray, shape (3,)
+        The run's target (m, m, rad).
+    out : numpy.ndarray, shape (n_rules, 11)
+        Output: ``B`` in columns 0-9 and ``k`` in column 10.
+    """
+    for ell in range(centres.shape[0]):
+        c = centres[ell]
+        out[ell, 0] = in_scale[0] * c[0] + in_scale[6] * c[6]  # e_x and x
+        out[ell, 1] = in_scale[1] * c[1] + in_scale[7] * c[7]  # e_y and y
+        out[ell, 2] = in_scale[2] * c[2]  # e_psi
+        out[ell, 3] = in_scale[8] * c[8]  # psi
+        for i in range(3):
+            out[ell, 4 + i] = in_scale[3 + i] * c[3 + i] + in_scale[9 + i] * c[9 + i]
+            out[ell, 7 + i] = in_scale[12 + i] * c[12 + i]
+        out[ell, 10] = c[15] - in_scale[0] * c[0] * eta_d[0] - in_scale[1] * c[1] * eta_d[1]
