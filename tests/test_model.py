@@ -15,14 +15,16 @@ import numpy.typing as npt
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from numba import njit
 from scipy.integrate import solve_ivp
 
+from stratoship import engine
 from stratoship import reference as ref
 from stratoship.control.base import NoControl
 from stratoship.disturbances import Disturbance, DisturbanceTerm
 from stratoship.engine import run_batch
 from stratoship.model.aero import AeroModel, DefaultAero, NoAero, TabulatedAero
-from stratoship.model.airship import coriolis, mass_matrix_inverse, nu_dot
+from stratoship.model.airship import coriolis, mass_matrix, mass_matrix_inverse
 from stratoship.model.kinematics import wrap_angle
 from stratoship.params import AirshipParams, preset
 
@@ -70,6 +72,7 @@ def test_mass_matrix_symmetric_positive_definite(p: AirshipParams) -> None:
     np.linalg.cholesky(M)  # raises LinAlgError unless positive definite
     assert np.linalg.eigvalsh(M)[0] > 0.0
     # The kernel's cofactor inverse is the inverse of the same matrix (relative to cond(M)).
+    assert np.array_equal(mass_matrix(p.to_array()), M)  # the kernel's M (the controller's)
     Minv = mass_matrix_inverse(p.to_array())
     assert np.array_equal(Minv, Minv.T)
     err = np.abs(M @ Minv - np.eye(3)).max()
@@ -101,7 +104,9 @@ def test_coriolis_power_neutral(p: AirshipParams, nu: FloatArray) -> None:
     C = ref.coriolis_rb(p, nu) + ref.coriolis_a(p, nu)
     assert np.array_equal(C, -C.T)  # skew-symmetric, hence power neutral
     assert abs(float(nu @ C @ nu)) <= 1e-12 * scale
-    c_kernel = np.array(coriolis(p.to_array(), nu[0], nu[1], nu[2], nu[0], nu[1]))
+    c_kernel = np.array(
+        coriolis(p.m, p.m_u, p.m_v, p.x_G, p.y_G, nu[0], nu[1], nu[2], nu[0], nu[1])
+    )
     assert abs(float(nu @ c_kernel)) <= 1e-12 * scale
 
 
@@ -112,7 +117,7 @@ def test_kernel_coriolis_equals_reference_matrices(
 ) -> None:
     nu_r = nu - np.array([wind[0], wind[1], 0.0])
     expected = ref.coriolis_rb(p, nu) @ nu + ref.coriolis_a(p, nu_r) @ nu_r
-    got = np.array(coriolis(p.to_array(), nu[0], nu[1], nu[2], nu_r[0], nu_r[1]))
+    got = np.array(coriolis(p.m, p.m_u, p.m_v, p.x_G, p.y_G, nu[0], nu[1], nu[2], nu_r[0], nu_r[1]))
     np.testing.assert_allclose(
         got, expected, rtol=0.0, atol=1e-13 * _abs_scale(p, nu, nu_r).max() + 1e-300
     )
@@ -137,6 +142,14 @@ def test_coriolis_matches_the_spec_vector() -> None:
 # ----------------------------------------------------------------------------- right-hand side
 
 
+@njit(error_model="numpy")
+def _engine_rhs(lanes: tuple[int, ...], W: FloatArray, f: FloatArray, rho: float,
+                wind_x: float, wind_y: float, kind: int, coefficients: FloatArray,
+                table: FloatArray) -> None:  # fmt: skip
+    engine._derivative_lanes(W, len(lanes), engine._U, f[0], f[1], f[2], rho, wind_x, wind_y,
+                             kind, coefficients, table, engine._D)  # fmt: skip
+
+
 def _kernel_nu_dot(
     p: AirshipParams,
     aero: AeroModel,
@@ -146,14 +159,30 @@ def _kernel_nu_dot(
     f: FloatArray,
     wind: tuple[float, float],
 ) -> FloatArray:
+    """The engine's own right-hand side, for one lane and for four (the vectorised loop).
+
+    Both must give the same bits; the one-lane result is returned.
+    """
     pack = aero.pack()
-    c, s = math.cos(psi), math.sin(psi)
-    u_w, v_w = c * wind[0] + s * wind[1], -s * wind[0] + c * wind[1]
-    arr = p.to_array()
-    out = nu_dot(arr, mass_matrix_inverse(arr), p.K ** (2.0 / 3.0), rho, pack.kind,
-                 pack.coefficients, np.ascontiguousarray(pack.table), nu[0], nu[1], nu[2],
-                 u_w, v_w, f[0], f[1], f[2])  # fmt: skip
-    return np.array(out)
+    out = []
+    for lanes in ((0,), (0,) * 4):
+        L = len(lanes)
+        W = np.zeros(engine._N_FIXED * L)
+        arr = p.to_array()
+        values = {
+            engine._U: nu[0], engine._V: nu[1], engine._R: nu[2],
+            engine._C: math.cos(psi), engine._S: math.sin(psi),
+            engine._K23: p.K ** (2.0 / 3.0),
+        }  # fmt: skip
+        values.update({engine._P + j: arr[j] for j in range(9)})
+        values.update({engine._MINV + j: mass_matrix_inverse(arr).ravel()[j] for j in range(9)})
+        for var, value in values.items():
+            W[var * L : (var + 1) * L] = value
+        _engine_rhs(lanes, W, np.asarray(f, dtype=np.float64), rho, wind[0], wind[1], pack.kind,
+                    pack.coefficients, np.ascontiguousarray(pack.table))  # fmt: skip
+        out.append(W.reshape(-1, L)[engine._D + 3 : engine._D + 6])
+    assert np.array_equal(out[1], np.repeat(out[0], 4, axis=1))
+    return out[0][:, 0]
 
 
 @st.composite

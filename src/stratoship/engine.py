@@ -46,19 +46,22 @@ from stratoship.control.base import (
     Controller,
 )
 from stratoship.control.fls_ftsmc import N_MERGED_INPUTS, merged_logit_table
-from stratoship.control.fuzzy import adapt, fls_basis, fls_output, kernel_tables
-from stratoship.control.ntsmc import ntsmc_axis
+from stratoship.control.fuzzy import kernel_tables
+from stratoship.control.ntsmc import ntsmc_axis_root
 from stratoship.control.smc import smc_axis
 from stratoship.disturbances import Disturbance
-from stratoship.model.aero import AeroModel
-from stratoship.model.airship import mass_matrix_inverse, n_vector, nu_dot
+from stratoship.model.aero import AERO_DEFAULT, AeroModel
+from stratoship.model.airship import mass_matrix, mass_matrix_inverse, n_vector, n_vector_default
 from stratoship.model.kinematics import (
+    ROTATE_TAYLOR_MAX,
     body_to_earth,
     earth_to_body,
     j_dot_nu,
     rotate_small,
+    rotate_taylor,
     wrap_angle,
 )
+from stratoship.numerics import cbrt_normal, exp_nonpositive
 from stratoship.params import PARAM_NAMES, AirshipParams
 
 __all__ = [
@@ -250,36 +253,6 @@ class BatchArrays:
 # --------------------------------------------------------------------------- kernel
 
 
-@njit(cache=True, inline="always")
-def _plant_derivative(
-    c: float,
-    s: float,
-    u: float,
-    v: float,
-    r: float,
-    f_u: float,
-    f_v: float,
-    f_r: float,
-    p: FloatArray,
-    Minv: FloatArray,
-    K23: float,
-    rho: float,
-    wind_x: float,
-    wind_y: float,
-    aero_kind: int,
-    aero_c: FloatArray,
-    aero_table: FloatArray,
-) -> tuple[float, float, float, float, float, float]:
-    """Right-hand side of (1)-(2): ``(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot)``.
-
-    ``c, s`` are cos/sin of the heading; ``f_*`` the total force ``tau + tau_d``.
-    """
-    u_w, v_w = earth_to_body(c, s, wind_x, wind_y)
-    ud, vd, rd = nu_dot(p, Minv, K23, rho, aero_kind, aero_c, aero_table, u, v, r, u_w, v_w,
-                        f_u, f_v, f_r)  # fmt: skip
-    return c * u - s * v, s * u + c * v, r, ud, vd, rd
-
-
 def _disturbance_table(
     disturbance: Disturbance, dt: float, n_steps: int, substeps: int
 ) -> FloatArray:
@@ -301,336 +274,522 @@ def _disturbance_table(
     return np.ascontiguousarray(disturbance.force(times))
 
 
-@njit(cache=True, fastmath={"contract"})
-def _run(
-    state: FloatArray,
-    eta_d: FloatArray,
-    p: FloatArray,
-    p_hat: FloatArray,
-    rho: float,
-    wind: FloatArray,
-    aero_kind: int,
-    aero_c: FloatArray,
-    aero_table: FloatArray,
-    dist_tab: FloatArray,
-    kind: int,
-    gains: FloatArray,
-    centres: FloatArray,
-    inv_width: FloatArray,
-    in_scale: FloatArray,
-    theta: FloatArray,
-    dt: float,
-    n_steps: int,
-    substeps: int,
-    tau_max: FloatArray,
-    max_speed: float,
-    max_yaw_rate: float,
-    pos_tol: float,
-    yaw_tol: float,
-    every: int,
-    traj: FloatArray,
-    met: FloatArray,
-) -> tuple[int, int]:
-    """Simulate one run in place; return ``(status, steps completed)``."""
-    Minv = mass_matrix_inverse(p)
-    M_hat = np.linalg.inv(mass_matrix_inverse(p_hat)) if kind != KIND_NONE else np.eye(3)
-    mapping = int(gains[16])
-    p_int = int(gains[9])
-    q_int = int(gains[10])
-    gamma_W = gains[14]
-    beta_W = gains[15]
-    wind_x = wind[0]
-    wind_y = wind[1]
-    n_rules = theta.shape[1]
-    xi = np.zeros(n_rules)
-    logits = np.zeros(n_rules)
-    z = np.zeros(N_FLS_INPUTS)
-    # equal widths (the affine form): the 15 inputs merge into 10, one table per run
-    merged = kind == KIND_FLS_FTSMC and inv_width.shape[1] == 0
-    table = np.zeros((n_rules, N_MERGED_INPUTS + 1))
-    w_in = np.zeros(N_MERGED_INPUTS)
-    if merged:
-        merged_logit_table(centres, in_scale, eta_d, table)
-    tol = np.array([pos_tol, pos_tol, yaw_tol])
-
-    K23 = p[8] ** (2.0 / 3.0)
-    K23_hat = p_hat[8] ** (2.0 / 3.0)
-    x, y, psi, u, v, r = state[0], state[1], state[2], state[3], state[4], state[5]
-    cpsi = math.cos(psi)
-    spsi = math.sin(psi)
-    h = dt / substeps
-    inv_dt = 1.0 / dt
-    d_u0, d_v0, d_r0 = dist_tab[0, 0], dist_tab[0, 1], dist_tab[0, 2]
-    for j in range(_N_MET):
-        met[j] = 0.0
-    for j in range(3):
-        met[_M_REACH + j] = np.nan
-        met[_M_EREACH + j] = np.nan
-        met[_M_ZERO + j] = np.nan
-    s_sign0 = np.zeros(3)
-    e = np.zeros(3)
-    ed = np.zeros(3)
-    ed_prev = np.zeros(3)
-    a = np.zeros(3)
-    a_prev = np.zeros(3)
-    s_v = np.zeros(3)
-    tau = np.zeros(3)
-    tau_prev = np.zeros(3)
-    fh = np.zeros(3)
-    last_violation = -1
-    status = 0
-    k_end = n_steps
-    row_i = 0
-    next_row_k = 0 if every > 0 else -1  # a counter, not k % every (an integer division)
-
-    for k in range(n_steps + 1):
-        t = k * dt
-        # ---- controller: errors, sliding variable, acceleration command, force
-        e[0] = x - eta_d[0]
-        e[1] = y - eta_d[1]
-        e[2] = wrap_angle(psi - eta_d[2])
-        ed[0], ed[1] = body_to_earth(cpsi, spsi, u, v)
-        ed[2] = r
-        jd_x, jd_y = j_dot_nu(cpsi, spsi, u, v, r)
-        fh[0] = 0.0
-        fh[1] = 0.0
-        fh[2] = 0.0
-        if kind == KIND_SMC:
-            for i in range(3):
-                a[i], s_v[i] = smc_axis(e[i], ed[i], gains[i], gains[3 + i], gains[6 + i],
-                                        gains[11 + i])  # fmt: skip
-        elif kind in (KIND_NTSMC, KIND_FLS_FTSMC):
-            for i in range(3):
-                a[i], s_v[i] = ntsmc_axis(e[i], ed[i], gains[i], gains[3 + i], p_int, q_int,
-                                          gains[11 + i])  # fmt: skip
-            if kind == KIND_FLS_FTSMC:
-                if merged:  # w = [x, y, e_psi, psi, eta_dot, eta_ddot] (merged_logit_table)
-                    w_in[0] = x
-                    w_in[1] = y
-                    w_in[2] = e[2]
-                    w_in[3] = psi
-                    for i in range(3):
-                        w_in[4 + i] = ed[i]
-                        # eta_ddot by backward difference of the measured eta_dot
-                        w_in[7 + i] = (ed[i] - ed_prev[i]) * inv_dt if k > 0 else 0.0
-                    fls_basis(w_in, table, inv_width, logits, xi)
-                else:  # the paper's x = [e, e_dot, eta, eta_dot, eta_ddot], scaled
-                    for i in range(3):
-                        z[i] = e[i] * in_scale[i]
-                        z[3 + i] = ed[i] * in_scale[3 + i]
-                        z[9 + i] = ed[i] * in_scale[9 + i]
-                        edd = (ed[i] - ed_prev[i]) * inv_dt if k > 0 else 0.0
-                        z[12 + i] = edd * in_scale[12 + i]
-                    z[6] = x * in_scale[6]
-                    z[7] = y * in_scale[7]
-                    z[8] = psi * in_scale[8]
-                    fls_basis(z, centres, inv_width, logits, xi)
-                fh[0], fh[1], fh[2] = fls_output(theta, xi)
-                for i in range(3):
-                    a[i] -= fh[i]
-        else:
-            for i in range(3):
-                a[i] = 0.0
-                s_v[i] = 0.0
-        if kind == KIND_NONE:
-            tau[0] = 0.0
-            tau[1] = 0.0
-            tau[2] = 0.0
-        else:
-            # tau = M_bar J^T (a - J_dot nu) [+ N_hat(nu)]
-            b_u, b_v = earth_to_body(cpsi, spsi, a[0] - jd_x, a[1] - jd_y)
-            b_r = a[2]
-            if mapping == MAP_IDENTITY:
-                tau[0], tau[1], tau[2] = b_u, b_v, b_r
-            else:
-                for i in range(3):
-                    tau[i] = M_hat[i, 0] * b_u + M_hat[i, 1] * b_v + M_hat[i, 2] * b_r
-                if mapping == MAP_MODEL:
-                    # the controller's model: nominal parameters, no knowledge of the wind
-                    N_u, N_v, N_r = n_vector(p_hat, K23_hat, rho, aero_kind, aero_c, aero_table,
-                                             u, v, r, 0.0, 0.0)  # fmt: skip
-                    tau[0] += N_u
-                    tau[1] += N_v
-                    tau[2] += N_r
-            for i in range(3):
-                if tau[i] > tau_max[i]:
-                    tau[i] = tau_max[i]
-                elif tau[i] < -tau_max[i]:
-                    tau[i] = -tau_max[i]
-        if kind == KIND_FLS_FTSMC:
-            adapt(theta, xi, s_v[0], s_v[1], s_v[2], gamma_W, beta_W, dt)
-
-        # ---- first RK4 stage, shared with the log of the true f = eta_ddot - a
-        k1 = _plant_derivative(cpsi, spsi, u, v, r, tau[0] + d_u0, tau[1] + d_v0, tau[2] + d_r0,
-                               p, Minv, K23, rho, wind_x, wind_y, aero_kind, aero_c,
-                               aero_table)  # fmt: skip
-
-        # ---- online metrics
-        speed = math.sqrt(u * u + v * v)
-        if math.sqrt(e[0] * e[0] + e[1] * e[1]) > pos_tol or abs(e[2]) > yaw_tol:
-            last_violation = k
-        for i in range(3):
-            si = s_v[i]
-            if k == 0:
-                s_sign0[i] = 1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)
-            if math.isnan(met[_M_REACH + i]):
-                sgn = 1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)
-                if sgn == 0.0 or sgn != s_sign0[i]:
-                    met[_M_REACH + i] = t
-                    met[_M_EREACH + i] = abs(e[i])
-            reached = not math.isnan(met[_M_REACH + i])
-            if reached and math.isnan(met[_M_ZERO + i]) and abs(e[i]) <= tol[i]:
-                met[_M_ZERO + i] = t
-            ae = abs(e[i])
-            if k < n_steps:
-                met[_M_IAE + i] += ae * dt
-                met[_M_ISE + i] += ae * ae * dt
-                met[_M_ITAE + i] += t * ae * dt
-                met[_M_EFFORT + i] += abs(tau[i]) * dt
-            if k > 0:
-                met[_M_TV_A + i] += abs(a[i] - a_prev[i])
-                met[_M_TV_TAU + i] += abs(tau[i] - tau_prev[i])
-            if abs(tau[i]) > met[_M_PEAK_TAU + i]:
-                met[_M_PEAK_TAU + i] = abs(tau[i])
-            met[_M_FINAL + i] = e[i]
-            a_prev[i] = a[i]
-            tau_prev[i] = tau[i]
-            ed_prev[i] = ed[i]
-        if speed > met[_M_PEAK_SPEED]:
-            met[_M_PEAK_SPEED] = speed
-
-        # ---- log
-        if k == next_row_k:  # every > 0: the kept samples k = 0, every, 2 every, ...
-            row = traj[row_i]
-            row_i += 1
-            next_row_k += every
-            row[0] = x
-            row[1] = y
-            row[2] = psi
-            row[3] = u
-            row[4] = v
-            row[5] = r
-            for i in range(3):
-                row[6 + i] = tau[i]
-                row[9 + i] = a[i]
-                row[12 + i] = s_v[i]
-                row[16 + i] = fh[i]
-                row[22 + i] = e[i]
-            row[15] = 0.5 * (s_v[0] * s_v[0] + s_v[1] * s_v[1] + s_v[2] * s_v[2])
-            eta_dd_x = jd_x + cpsi * k1[3] - spsi * k1[4]
-            eta_dd_y = jd_y + spsi * k1[3] + cpsi * k1[4]
-            row[19] = eta_dd_x - a[0]
-            row[20] = eta_dd_y - a[1]
-            row[21] = k1[5] - a[2]
-
-        if k == n_steps:
-            break
-
-        # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
-        for sub in range(substeps):
-            hh = 0.5 * h
-            g = 2 * (k * substeps + sub)
-            d_um, d_vm, d_rm = dist_tab[g + 1, 0], dist_tab[g + 1, 1], dist_tab[g + 1, 2]
-            d_u1, d_v1, d_r1 = dist_tab[g + 2, 0], dist_tab[g + 2, 1], dist_tab[g + 2, 2]
-            if sub == 0:
-                d1 = k1
-            else:
-                d1 = _plant_derivative(cpsi, spsi, u, v, r, tau[0] + d_u0, tau[1] + d_v0,
-                                       tau[2] + d_r0, p, Minv, K23, rho, wind_x, wind_y,
-                                       aero_kind, aero_c, aero_table)  # fmt: skip
-            c2, s2 = rotate_small(cpsi, spsi, hh * d1[2])
-            d2 = _plant_derivative(c2, s2, u + hh * d1[3], v + hh * d1[4], r + hh * d1[5],
-                                   tau[0] + d_um, tau[1] + d_vm, tau[2] + d_rm, p, Minv, K23,
-                                   rho, wind_x, wind_y, aero_kind, aero_c, aero_table)  # fmt: skip
-            c3, s3 = rotate_small(cpsi, spsi, hh * d2[2])
-            d3 = _plant_derivative(c3, s3, u + hh * d2[3], v + hh * d2[4], r + hh * d2[5],
-                                   tau[0] + d_um, tau[1] + d_vm, tau[2] + d_rm, p, Minv, K23,
-                                   rho, wind_x, wind_y, aero_kind, aero_c, aero_table)  # fmt: skip
-            c4, s4 = rotate_small(cpsi, spsi, h * d3[2])
-            d4 = _plant_derivative(c4, s4, u + h * d3[3], v + h * d3[4], r + h * d3[5],
-                                   tau[0] + d_u1, tau[1] + d_v1, tau[2] + d_r1, p, Minv, K23,
-                                   rho, wind_x, wind_y, aero_kind, aero_c, aero_table)  # fmt: skip
-            w = h / 6.0
-            x += w * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0])
-            y += w * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1])
-            dpsi = w * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2])
-            psi += dpsi
-            cpsi, spsi = rotate_small(cpsi, spsi, dpsi)
-            # one Newton step on 1/|(c, s)| keeps the pair on the unit circle
-            norm = 1.5 - 0.5 * (cpsi * cpsi + spsi * spsi)
-            cpsi *= norm
-            spsi *= norm
-            u += w * (d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3])
-            v += w * (d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4])
-            r += w * (d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5])
-            d_u0, d_v0, d_r0 = d_u1, d_v1, d_r1
-        finite = (
-            math.isfinite(x) and math.isfinite(y) and math.isfinite(psi)
-            and math.isfinite(u) and math.isfinite(v) and math.isfinite(r)
-        )  # fmt: skip
-        if not finite:
-            status = 2
-        elif math.sqrt(u * u + v * v) > max_speed or abs(r) > max_yaw_rate:
-            status = 1
-        if status != 0:
-            k_end = k + 1
-            break
-
-    if status != 0:
-        first = -(-k_end // every) if every > 0 else 0  # first row not reached: ceil
-        for row_i in range(first, traj.shape[0]):
-            for c in range(traj.shape[1]):
-                traj[row_i, c] = np.nan
-        met[_M_SETTLE] = np.nan
-        t_run = (k_end - 1) * dt
-        for i in range(3):
-            met[_M_TV_A + i] = met[_M_TV_A + i] / t_run if t_run > 0.0 else np.nan
-            met[_M_TV_TAU + i] = met[_M_TV_TAU + i] / t_run if t_run > 0.0 else np.nan
-        return status, k_end - 1
-    t_end = n_steps * dt
-    if last_violation < 0:
-        met[_M_SETTLE] = 0.0
-    elif last_violation < n_steps:
-        met[_M_SETTLE] = (last_violation + 1) * dt
-    else:
-        met[_M_SETTLE] = np.nan
-    for i in range(3):
-        met[_M_TV_A + i] /= t_end
-        met[_M_TV_TAU + i] /= t_end
-    return status, n_steps
-
-
 #: The read-only inputs shared by every run of a batch, packed as one tuple for the kernels:
 #: ``(p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres,
 #: inv_width, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
-#: pos_tol, yaw_tol, every)`` (see :func:`_run`; ``theta0`` of shape (n_rules, 3)).
+#: pos_tol, yaw_tol, every)`` (see :func:`_run_group`; ``theta0`` of shape (n_rules, 3)).
 BatchInputs = tuple[Any, ...]
 
 
+## The kernel runs the runs of a group in lockstep, L at a time ("lanes"): every variable of
+# the closed loop is a block of L consecutive floats in one flat work array ``W``, variable
+# ``v`` of lane ``n`` at ``W[v * L + n]``, and every phase of a step is a loop over the lanes.
+# The loops walk contiguous memory with no branches on the data, so LLVM compiles them to
+# SIMD instructions, several runs per instruction. L is a compile-time constant (the length
+# of the ``lanes`` tuple the kernel is called with): one run (L = 1) and a batch (L = LANES)
+# are two compilations of the same code. Nothing is contracted or reordered, so a run's
+# result does not depend on its lane count, its lane or its neighbours, bit for bit.
+
+#: Runs per group in a batch (the SIMD width times the unrolling LLVM picks, measured).
+LANES: Final = 16
+
+# The fixed-size variables of a lane, offsets in blocks of L.
+_X, _Y, _PSI, _U, _V, _R, _C, _S = range(8)  # state (m, m, rad, m/s, m/s, rad/s), cos/sin psi
+_P: Final = 8  # the lane's airship: PARAM_NAMES order, 9 values
+_K23: Final = 17  # its K^(2/3)
+_MINV: Final = 18  # its M^-1, row-major, 9 values
+_ETA_D: Final = 27  # its target, 3 values
+_E: Final = 30  # e = eta - eta_d (yaw wrapped), 3
+_ED: Final = 33  # e_dot = eta_dot, 3
+_ED_PREV: Final = 36  # e_dot at the previous sample, 3
+_JD: Final = 39  # J_dot nu, 2
+_ROOT: Final = 41  # |e_dot|^(1/q), 3
+_SV: Final = 44  # sliding variable s, 3
+_A: Final = 47  # acceleration command a, 3
+_FH: Final = 50  # f_hat, 3
+_TAU: Final = 53  # tau, 3
+_K1: Final = 56  # first RK4 stage (x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot), 6
+_D: Final = 62  # the stage derivative being computed, 6
+_ACC: Final = 68  # k1 + 2 k2 + 2 k3 + k4, 6
+_ST: Final = 74  # the stage's (u, v, r, cos, sin), 5
+_DELTA: Final = 79  # the heading increment of a rotation
+_MET: Final = 80  # the online metrics, _N_MET = 35 values
+_SIGN0: Final = 115  # sign(s) at t = 0, 3
+_LAST_VIOLATION: Final = 118  # last sample outside the tolerances (-1: none)
+_A_PREV: Final = 119  # a at the previous sample, 3
+_TAU_PREV: Final = 122  # tau at the previous sample, 3
+_AUX: Final = 125  # scratch: max logit, sum of weights, Theta's shrink factor, flags, 4
+_IN: Final = 129  # the fuzzy system's inputs, N_FLS_INPUTS = 15 (10 when merged)
+_N_FIXED: Final = 144
+# Then the rule blocks (n_rules of each): logits, basis, Theta (3 per rule), logit bias.
+
+
+_TINY: Final = 2.2250738585072014e-308  # the smallest normal float
+_HUGE: Final = 1.7976931348623157e308  # the largest finite float
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _fls_lanes(
+    W: FloatArray,
+    L: int,
+    k: int,
+    merged: bool,
+    n_in: int,
+    n_rules: int,
+    logits: FloatArray,
+    xi: FloatArray,
+    theta: FloatArray,
+    bias: FloatArray,
+    slopes: FloatArray,
+    centres: FloatArray,
+    inv_width: FloatArray,
+    in_scale: FloatArray,
+    inv_dt: float,
+) -> None:
+    """The fuzzy system of (30) for every lane: basis into ``xi``, ``f_hat``, ``a -= f_hat``.
+
+    ``merged`` (equal widths): the 10 merged inputs of
+    :func:`stratoship.control.fls_ftsmc.merged_logit_table`, the logits
+    ``g_l = k_l + sum_j w_j B_lj`` with the slopes ``B`` shared by the runs and the bias
+    ``k_l`` the lane's own (its target); otherwise the paper's 15 scaled inputs and
+    ``g_l = -sum_j ((z_j - c_lj) / b_lj)^2``. Then the softmax of
+    :func:`stratoship.control.fuzzy.fls_basis`, its largest term exp(0) = 1.
+    """
+    for i in range(3):  # eta_ddot by backward difference of the measured eta_dot
+        for n in range(L):
+            ed = W[(_ED + i) * L + n]
+            edd = (ed - W[(_ED_PREV + i) * L + n]) * inv_dt if k > 0 else 0.0
+            if merged:  # w = [x, y, e_psi, psi, eta_dot, eta_ddot]
+                W[(_IN + 4 + i) * L + n] = ed
+                W[(_IN + 7 + i) * L + n] = edd
+            else:  # x = [e, e_dot, eta, eta_dot, eta_ddot], scaled
+                W[(_IN + i) * L + n] = W[(_E + i) * L + n] * in_scale[i]
+                W[(_IN + 3 + i) * L + n] = ed * in_scale[3 + i]
+                W[(_IN + 9 + i) * L + n] = ed * in_scale[9 + i]
+                W[(_IN + 12 + i) * L + n] = edd * in_scale[12 + i]
+    for n in range(L):
+        if merged:
+            W[_IN * L + n] = W[_X * L + n]
+            W[(_IN + 1) * L + n] = W[_Y * L + n]
+            W[(_IN + 2) * L + n] = W[(_E + 2) * L + n]
+            W[(_IN + 3) * L + n] = W[_PSI * L + n]
+        else:
+            W[(_IN + 6) * L + n] = W[_X * L + n] * in_scale[6]
+            W[(_IN + 7) * L + n] = W[_Y * L + n] * in_scale[7]
+            W[(_IN + 8) * L + n] = W[_PSI * L + n] * in_scale[8]
+    for ell in range(n_rules):
+        if merged:  # the sum in registers, four partial sums (a shorter chain of adds)
+            b = slopes[ell]
+            for n in range(L):
+                a0 = W[_IN * L + n] * b[0] + W[(_IN + 4) * L + n] * b[4]
+                a1 = W[(_IN + 1) * L + n] * b[1] + W[(_IN + 5) * L + n] * b[5]
+                a2 = W[(_IN + 2) * L + n] * b[2] + W[(_IN + 6) * L + n] * b[6]
+                a3 = W[(_IN + 3) * L + n] * b[3] + W[(_IN + 7) * L + n] * b[7]
+                a0 += W[(_IN + 8) * L + n] * b[8]
+                a1 += W[(_IN + 9) * L + n] * b[9]
+                logits[ell * L + n] = bias[ell * L + n] + ((a0 + a1) + (a2 + a3))
+        else:
+            for n in range(L):
+                logits[ell * L + n] = 0.0
+            for j in range(n_in):
+                c = centres[ell, j]
+                w = inv_width[ell, j]
+                for n in range(L):
+                    d = (W[(_IN + j) * L + n] - c) * w
+                    logits[ell * L + n] -= d * d
+    if L == 1:  # one lane: the same sums, in registers (across arrays, not through memory)
+        _softmax_one(W, n_rules, logits, xi, theta)
+        return
+    for n in range(L):
+        W[_AUX * L + n] = -np.inf
+    for ell in range(n_rules):
+        for n in range(L):
+            g = logits[ell * L + n]
+            g_max = W[_AUX * L + n]
+            W[_AUX * L + n] = g if g > g_max else g_max
+    for ell in range(n_rules):
+        for n in range(L):
+            xi[ell * L + n] = exp_nonpositive(logits[ell * L + n] - W[_AUX * L + n])
+    for n in range(L):
+        W[(_AUX + 1) * L + n] = 0.0
+    for ell in range(n_rules):
+        for n in range(L):
+            W[(_AUX + 1) * L + n] += xi[ell * L + n]
+    for n in range(L):
+        W[(_AUX + 1) * L + n] = 1.0 / W[(_AUX + 1) * L + n]
+    for ell in range(n_rules):
+        for n in range(L):
+            xi[ell * L + n] *= W[(_AUX + 1) * L + n]
+    for i in range(3):  # f_hat = Theta^T xi, then a -= f_hat
+        for n in range(L):
+            W[(_FH + i) * L + n] = 0.0
+        for ell in range(n_rules):
+            for n in range(L):
+                W[(_FH + i) * L + n] += theta[(i * n_rules + ell) * L + n] * xi[ell * L + n]
+        for n in range(L):
+            W[(_A + i) * L + n] -= W[(_FH + i) * L + n]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _softmax_one(
+    W: FloatArray, n_rules: int, logits: FloatArray, xi: FloatArray, theta: FloatArray
+) -> None:
+    """The softmax and ``f_hat`` of :func:`_fls_lanes` for one lane, the same operations in
+    the same order, with the running max and sums in local variables."""
+    g_max = -np.inf
+    for ell in range(n_rules):
+        g = logits[ell]
+        g_max = g if g > g_max else g_max
+    for ell in range(n_rules):  # a loop of its own, so LLVM vectorises it over the rules
+        xi[ell] = exp_nonpositive(logits[ell] - g_max)
+    total = 0.0
+    for ell in range(n_rules):
+        total += xi[ell]
+    inv_total = 1.0 / total
+    for ell in range(n_rules):
+        xi[ell] *= inv_total
+    f0 = 0.0
+    f1 = 0.0
+    f2 = 0.0
+    for ell in range(n_rules):
+        f0 += theta[ell] * xi[ell]
+        f1 += theta[n_rules + ell] * xi[ell]
+        f2 += theta[2 * n_rules + ell] * xi[ell]
+    W[_FH] = f0
+    W[_FH + 1] = f1
+    W[_FH + 2] = f2
+    W[_A] -= f0
+    W[_A + 1] -= f1
+    W[_A + 2] -= f2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _adapt_lanes(
+    W: FloatArray, L: int, n_rules: int, xi: FloatArray, theta: FloatArray, gamma_W: float,
+    beta_W: float, dt: float,
+) -> None:  # fmt: skip
+    """The adaptive law (33) for every lane, as :func:`stratoship.control.fuzzy.adapt`."""
+    g = gamma_W * dt
+    for n in range(L):
+        s0 = W[_SV * L + n]
+        s1 = W[(_SV + 1) * L + n]
+        s2 = W[(_SV + 2) * L + n]
+        W[(_AUX + 2) * L + n] = 1.0 / (1.0 + g * beta_W * math.sqrt(s0 * s0 + s1 * s1 + s2 * s2))
+    for i in range(3):
+        for ell in range(n_rules):
+            for n in range(L):
+                gx = g * xi[ell * L + n]
+                th = theta[(i * n_rules + ell) * L + n]
+                theta[(i * n_rules + ell) * L + n] = (th + gx * W[(_SV + i) * L + n]) * W[
+                    (_AUX + 2) * L + n
+                ]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _force_lanes(
+    W: FloatArray,
+    L: int,
+    mapping: int,
+    M_hat: FloatArray,
+    p_hat: FloatArray,
+    K23_hat: float,
+    rho: float,
+    aero_kind: int,
+    aero_c: FloatArray,
+    aero_table: FloatArray,
+    tau_max: FloatArray,
+) -> None:
+    """``tau = M_bar J^T (a - J_dot nu) [+ N_hat(nu)]``, clipped to the actuator limits.
+
+    The controller's model: the nominal parameters ``p_hat`` and no knowledge of the wind.
+    """
+    m00, m01, m02 = M_hat[0, 0], M_hat[0, 1], M_hat[0, 2]
+    m10, m11, m12 = M_hat[1, 0], M_hat[1, 1], M_hat[1, 2]
+    m20, m21, m22 = M_hat[2, 0], M_hat[2, 1], M_hat[2, 2]
+    for n in range(L):
+        c = W[_C * L + n]
+        s = W[_S * L + n]
+        b_u, b_v = earth_to_body(
+            c, s, W[_A * L + n] - W[_JD * L + n], W[(_A + 1) * L + n] - W[(_JD + 1) * L + n]
+        )
+        b_r = W[(_A + 2) * L + n]
+        if mapping == MAP_IDENTITY:
+            tau_u, tau_v, tau_r = b_u, b_v, b_r
+        else:
+            tau_u = m00 * b_u + m01 * b_v + m02 * b_r
+            tau_v = m10 * b_u + m11 * b_v + m12 * b_r
+            tau_r = m20 * b_u + m21 * b_v + m22 * b_r
+            if mapping == MAP_MODEL and L > 1 and aero_kind == AERO_DEFAULT:
+                N_u, N_v, N_r = n_vector_default(
+                    p_hat[0], p_hat[1], p_hat[2], p_hat[5], p_hat[6], p_hat[8], K23_hat, rho,
+                    aero_c, W[_U * L + n], W[_V * L + n], W[_R * L + n], 0.0, 0.0,
+                )  # fmt: skip
+            elif mapping == MAP_MODEL:
+                N_u, N_v, N_r = n_vector(
+                    p_hat[0], p_hat[1], p_hat[2], p_hat[5], p_hat[6], p_hat[8], K23_hat, rho,
+                    aero_kind, aero_c, aero_table, W[_U * L + n], W[_V * L + n], W[_R * L + n],
+                    0.0, 0.0,
+                )  # fmt: skip
+                tau_u += N_u
+                tau_v += N_v
+                tau_r += N_r
+        W[_TAU * L + n] = _clip(tau_u, tau_max[0])
+        W[(_TAU + 1) * L + n] = _clip(tau_v, tau_max[1])
+        W[(_TAU + 2) * L + n] = _clip(tau_r, tau_max[2])
+
+
 @njit(cache=True, inline="always")
-def _run_member(
+def _clip(value: float, limit: float) -> float:
+    """``value`` clipped to ``[-limit, limit]``; NaN stays NaN."""
+    return limit if value > limit else (-limit if value < -limit else value)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _metrics_lanes(
+    W: FloatArray, L: int, k: int, t: float, n_steps: int, dt: float,
+    tol: tuple[float, float, float],
+) -> None:  # fmt: skip
+    """Update every lane's online metrics with sample ``k`` (see :mod:`stratoship.metrics`)."""
+    for n in range(L):
+        e_x = W[_E * L + n]
+        e_y = W[(_E + 1) * L + n]
+        u = W[_U * L + n]
+        v = W[_V * L + n]
+        outside = math.sqrt(e_x * e_x + e_y * e_y) > tol[0] or abs(W[(_E + 2) * L + n]) > tol[2]
+        W[_LAST_VIOLATION * L + n] = k if outside else W[_LAST_VIOLATION * L + n]
+        speed = math.sqrt(u * u + v * v)
+        peak = W[(_MET + _M_PEAK_SPEED) * L + n]
+        W[(_MET + _M_PEAK_SPEED) * L + n] = speed if speed > peak else peak
+    for i in range(3):
+        tol_i = tol[i]
+        for n in range(L):
+            si = W[(_SV + i) * L + n]
+            e = W[(_E + i) * L + n]
+            ae = abs(e)
+            a = W[(_A + i) * L + n]
+            tau = W[(_TAU + i) * L + n]
+            sgn = 1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)
+            sgn0 = sgn if k == 0 else W[(_SIGN0 + i) * L + n]
+            W[(_SIGN0 + i) * L + n] = sgn0
+            # reaching: the first sample where s is 0 or has left its initial sign
+            reach = W[(_MET + _M_REACH + i) * L + n]
+            now = reach != reach and (sgn == 0.0 or sgn != sgn0)
+            reach = t if now else reach
+            W[(_MET + _M_REACH + i) * L + n] = reach
+            W[(_MET + _M_EREACH + i) * L + n] = ae if now else W[(_MET + _M_EREACH + i) * L + n]
+            zero = W[(_MET + _M_ZERO + i) * L + n]
+            zero_now = reach == reach and zero != zero and ae <= tol_i
+            W[(_MET + _M_ZERO + i) * L + n] = t if zero_now else zero
+            if k < n_steps:
+                W[(_MET + _M_IAE + i) * L + n] += ae * dt
+                W[(_MET + _M_ISE + i) * L + n] += ae * ae * dt
+                W[(_MET + _M_ITAE + i) * L + n] += t * ae * dt
+                W[(_MET + _M_EFFORT + i) * L + n] += abs(tau) * dt
+            if k > 0:
+                W[(_MET + _M_TV_A + i) * L + n] += abs(a - W[(_A_PREV + i) * L + n])
+                W[(_MET + _M_TV_TAU + i) * L + n] += abs(tau - W[(_TAU_PREV + i) * L + n])
+            peak = W[(_MET + _M_PEAK_TAU + i) * L + n]
+            W[(_MET + _M_PEAK_TAU + i) * L + n] = abs(tau) if abs(tau) > peak else peak
+            W[(_MET + _M_FINAL + i) * L + n] = e
+            W[(_A_PREV + i) * L + n] = a
+            W[(_TAU_PREV + i) * L + n] = tau
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _log_lane(W: FloatArray, L: int, n: int, row: FloatArray) -> None:
+    """Write lane ``n``'s logged signals (:data:`CHANNELS`) into ``row``."""
+    for j in range(6):
+        row[j] = W[(_X + j) * L + n]
+    for i in range(3):
+        row[6 + i] = W[(_TAU + i) * L + n]
+        row[9 + i] = W[(_A + i) * L + n]
+        row[12 + i] = W[(_SV + i) * L + n]
+        row[16 + i] = W[(_FH + i) * L + n]
+        row[22 + i] = W[(_E + i) * L + n]
+    s0 = W[_SV * L + n]
+    s1 = W[(_SV + 1) * L + n]
+    s2 = W[(_SV + 2) * L + n]
+    row[15] = 0.5 * (s0 * s0 + s1 * s1 + s2 * s2)
+    c = W[_C * L + n]
+    s = W[_S * L + n]
+    u_dot = W[(_K1 + 3) * L + n]
+    v_dot = W[(_K1 + 4) * L + n]
+    eta_dd_x = W[_JD * L + n] + c * u_dot - s * v_dot
+    eta_dd_y = W[(_JD + 1) * L + n] + s * u_dot + c * v_dot
+    row[19] = eta_dd_x - W[_A * L + n]
+    row[20] = eta_dd_y - W[(_A + 1) * L + n]
+    row[21] = W[(_K1 + 5) * L + n] - W[(_A + 2) * L + n]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _finish_lane(
+    W: FloatArray,
+    L: int,
     n: int,
-    x0: FloatArray,
-    eta_d: FloatArray,
-    plant: FloatArray,
-    shared: BatchInputs,
+    run: int,
+    code: int,
+    k_end: int,
+    dt: float,
+    n_steps: int,
+    every: int,
     traj: FloatArray,
     met: FloatArray,
-) -> tuple[int, int]:
-    """Run member ``n`` of a batch (its own copy of the FLS weights)."""
-    (p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres,
-     inv_width, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
-     pos_tol, yaw_tol, every) = shared  # fmt: skip
-    theta = np.ascontiguousarray(theta0.T)
-    return _run(
-        x0[n], eta_d[n], plant[n], p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab,
-        kind, gains, centres, inv_width, in_scale, theta, dt, n_steps, substeps, tau_max,
-        max_speed, max_yaw_rate, pos_tol, yaw_tol, every, traj[n], met[n],
-    )  # fmt: skip
+    status: npt.NDArray[np.int8],
+    steps: npt.NDArray[np.int64],
+) -> None:
+    """Write lane ``n``'s results as run ``run``'s: ``code`` 0 (done) or the failure status.
+
+    A failed run (``k_end`` samples simulated) gets NaN in its rows past ``k_end``, no
+    settling time and its chattering averaged over the time it ran.
+    """
+    out = met[run]
+    for j in range(_N_MET):
+        out[j] = W[(_MET + j) * L + n]
+    if code != 0:
+        first = -(-k_end // every) if every > 0 else 0  # first row not reached: ceil
+        rows = traj[run]
+        for row_i in range(first, rows.shape[0]):
+            for c in range(rows.shape[1]):
+                rows[row_i, c] = np.nan
+        out[_M_SETTLE] = np.nan
+        t_run = (k_end - 1) * dt
+        for i in range(3):
+            out[_M_TV_A + i] = out[_M_TV_A + i] / t_run if t_run > 0.0 else np.nan
+            out[_M_TV_TAU + i] = out[_M_TV_TAU + i] / t_run if t_run > 0.0 else np.nan
+        status[run] = code
+        steps[run] = k_end - 1
+        return
+    last_violation = int(W[_LAST_VIOLATION * L + n])
+    if last_violation < 0:
+        out[_M_SETTLE] = 0.0
+    elif last_violation < n_steps:
+        out[_M_SETTLE] = (last_violation + 1) * dt
+    else:
+        out[_M_SETTLE] = np.nan
+    t_end = n_steps * dt
+    for i in range(3):
+        out[_M_TV_A + i] /= t_end
+        out[_M_TV_TAU + i] /= t_end
+    status[run] = 0
+    steps[run] = n_steps
 
 
-@njit(cache=True, parallel=True)
-def _batch_kernel(
+@njit(cache=True, inline="always")
+def _idle_lane(W: FloatArray, L: int, n: int, n_rules: int, theta: FloatArray) -> None:
+    """Park a failed lane at rest on its target (its results are written; it only idles)."""
+    for i in range(3):
+        W[(_X + i) * L + n] = W[(_ETA_D + i) * L + n]
+        W[(_U + i) * L + n] = 0.0
+        W[(_ED_PREV + i) * L + n] = 0.0
+    W[_C * L + n] = math.cos(W[_PSI * L + n])
+    W[_S * L + n] = math.sin(W[_PSI * L + n])
+    for j in range(3 * n_rules):
+        theta[j * L + n] = 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _derivative_lanes(
+    W: FloatArray,
+    L: int,
+    src: int,
+    d_u: float,
+    d_v: float,
+    d_r: float,
+    rho: float,
+    wind_x: float,
+    wind_y: float,
+    aero_kind: int,
+    aero_c: FloatArray,
+    aero_table: FloatArray,
+    dst: int,
+) -> None:
+    """Right-hand side of (1)-(2) for every lane, into ``W[dst .. dst + 6]``.
+
+    ``x_dot, y_dot = J(psi) [u, v]``, ``psi_dot = r``, ``nu_dot = M^-1 (tau + tau_d - N(nu))``
+    at the state ``(u, v, r, cos psi, sin psi)`` held in ``W[src .. src + 5]``, with the
+    lane's tau and the batch's ``tau_d = (d_u, d_v, d_r)``. Over several lanes the default
+    aerodynamics get a loop of their own with nothing but arithmetic in it, which
+    vectorises; one lane (measured faster so) and the other models call
+    :func:`stratoship.model.aero.aero_forces`. The arithmetic is the same.
+    """
+    for n in range(L):
+        u = W[src * L + n]
+        v = W[(src + 1) * L + n]
+        r = W[(src + 2) * L + n]
+        c = W[(src + 3) * L + n]
+        s = W[(src + 4) * L + n]
+        u_w, v_w = earth_to_body(c, s, wind_x, wind_y)
+        m, m_u, m_v = W[_P * L + n], W[(_P + 1) * L + n], W[(_P + 2) * L + n]
+        x_G, y_G, K = W[(_P + 5) * L + n], W[(_P + 6) * L + n], W[(_P + 8) * L + n]
+        if L > 1 and aero_kind == AERO_DEFAULT:
+            N_u, N_v, N_r = n_vector_default(m, m_u, m_v, x_G, y_G, K, W[_K23 * L + n], rho,
+                                             aero_c, u, v, r, u_w, v_w)  # fmt: skip
+        else:
+            N_u, N_v, N_r = n_vector(m, m_u, m_v, x_G, y_G, K, W[_K23 * L + n], rho, aero_kind,
+                                     aero_c, aero_table, u, v, r, u_w, v_w)  # fmt: skip
+        b_u = W[_TAU * L + n] + d_u - N_u
+        b_v = W[(_TAU + 1) * L + n] + d_v - N_v
+        b_r = W[(_TAU + 2) * L + n] + d_r - N_r
+        for i in range(3):
+            W[(dst + 3 + i) * L + n] = (
+                W[(_MINV + 3 * i) * L + n] * b_u
+                + W[(_MINV + 3 * i + 1) * L + n] * b_v
+                + W[(_MINV + 3 * i + 2) * L + n] * b_r
+            )
+        W[dst * L + n], W[(dst + 1) * L + n] = body_to_earth(c, s, u, v)
+        W[(dst + 2) * L + n] = r
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rotate_lanes(W: FloatArray, L: int, dst: int) -> None:
+    """``W[dst], W[dst + 1] = cos, sin(psi + delta)`` for every lane (psi from _C, _S).
+
+    :func:`rotate_taylor` for all lanes (vectorised), then :func:`rotate_small` for the rare
+    lane whose ``|delta|`` is too large for the series (a call, so a loop of its own).
+    """
+    for n in range(L):
+        W[dst * L + n], W[(dst + 1) * L + n] = rotate_taylor(
+            W[_C * L + n], W[_S * L + n], W[_DELTA * L + n]
+        )
+    for n in range(L):
+        delta = W[_DELTA * L + n]
+        if not abs(delta) < ROTATE_TAYLOR_MAX:
+            W[dst * L + n], W[(dst + 1) * L + n] = rotate_small(W[_C * L + n], W[_S * L + n], delta)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _stage_lanes(W: FloatArray, L: int, d: int, h: float) -> None:
+    """The next RK4 stage's state ``nu + h k``, ``psi + h k_psi`` (``k`` in ``W[d ..]``)."""
+    for n in range(L):
+        W[_ST * L + n] = W[_U * L + n] + h * W[(d + 3) * L + n]
+        W[(_ST + 1) * L + n] = W[_V * L + n] + h * W[(d + 4) * L + n]
+        W[(_ST + 2) * L + n] = W[_R * L + n] + h * W[(d + 5) * L + n]
+        W[_DELTA * L + n] = h * W[(d + 2) * L + n]
+    _rotate_lanes(W, L, _ST + 3)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _accumulate_lanes(W: FloatArray, L: int, d: int, weight: float, first: bool) -> None:
+    """``acc = k1`` (``first``), then ``acc += weight k`` for the stages in order."""
+    if first:
+        for j in range(6):
+            for n in range(L):
+                W[(_ACC + j) * L + n] = W[(d + j) * L + n]
+        return
+    for n in range(L):  # one loop, six statements: too big to unroll, so it vectorises
+        W[_ACC * L + n] += weight * W[d * L + n]
+        W[(_ACC + 1) * L + n] += weight * W[(d + 1) * L + n]
+        W[(_ACC + 2) * L + n] += weight * W[(d + 2) * L + n]
+        W[(_ACC + 3) * L + n] += weight * W[(d + 3) * L + n]
+        W[(_ACC + 4) * L + n] += weight * W[(d + 4) * L + n]
+        W[(_ACC + 5) * L + n] += weight * W[(d + 5) * L + n]
+
+
+@njit(cache=True, error_model="numpy")
+def _run_group(
+    lanes: tuple[int, ...],
+    runs: npt.NDArray[np.int64],
+    n_real: int,
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
@@ -640,13 +799,278 @@ def _batch_kernel(
     status: npt.NDArray[np.int8],
     steps: npt.NDArray[np.int64],
 ) -> None:
-    """Simulate every run of a batch, spread over the cores with ``prange``."""
-    for n in prange(x0.shape[0]):
-        status[n], steps[n] = _run_member(n, x0, eta_d, plant, shared, traj, met)
+    """Simulate the runs ``runs[:n_real]`` of a batch in lockstep, one per lane, in place.
+
+    ``runs`` has ``L = len(lanes)`` entries; the lanes past ``n_real`` repeat a run and
+    write nothing. Each run's outputs (its rows of ``traj``, ``met``, ``status``, ``steps``)
+    are those of the run alone.
+    """
+    (p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres,
+     inv_width, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
+     pos_tol, yaw_tol, every) = shared  # fmt: skip
+    L = len(lanes)
+    mapping = int(gains[16])
+    p_int = int(gains[9])
+    q_int = int(gains[10])
+    inv_q = 1.0 / q_int if q_int > 0 else 0.0
+    gamma_W = gains[14]
+    beta_W = gains[15]
+    wind_x = wind[0]
+    wind_y = wind[1]
+    n_rules = theta0.shape[0]
+    fls = kind == KIND_FLS_FTSMC
+    merged = fls and inv_width.shape[1] == 0  # equal widths: 10 inputs, a bias per run
+    n_in = N_MERGED_INPUTS if merged else N_FLS_INPUTS
+    W = np.zeros(_N_FIXED * L)
+    # the rule-sized blocks, arrays of their own (LLVM checks at run time that they do not
+    # overlap W, which it cannot do for blocks of W at offsets known only at run time)
+    logits = np.zeros(n_rules * L)
+    xi = np.zeros(n_rules * L)
+    theta = np.zeros(3 * n_rules * L)  # Theta[l, i] at i n_rules + l
+    bias = np.zeros(n_rules * L)  # the merged logits' constant k_l (the lane's target)
+    slopes = np.zeros((n_rules, N_MERGED_INPUTS + 1))  # the same for every run
+    table = np.zeros((n_rules, N_MERGED_INPUTS + 1))
+    M_hat = mass_matrix(p_hat)  # the controller's model
+    K23_hat = p_hat[8] ** (2.0 / 3.0)
+    h = dt / substeps
+    inv_dt = 1.0 / dt
+    tol = (pos_tol, pos_tol, yaw_tol)
+
+    for n in range(L):
+        run = runs[n]
+        for j in range(6):
+            W[(_X + j) * L + n] = x0[run, j]
+        W[_C * L + n] = math.cos(x0[run, 2])
+        W[_S * L + n] = math.sin(x0[run, 2])
+        p = plant[run]
+        Minv = mass_matrix_inverse(p)
+        for j in range(9):
+            W[(_P + j) * L + n] = p[j]
+            W[(_MINV + j) * L + n] = Minv[j // 3, j % 3]
+        W[_K23 * L + n] = p[8] ** (2.0 / 3.0)
+        for i in range(3):
+            W[(_ETA_D + i) * L + n] = eta_d[run, i]
+            W[(_MET + _M_REACH + i) * L + n] = np.nan
+            W[(_MET + _M_EREACH + i) * L + n] = np.nan
+            W[(_MET + _M_ZERO + i) * L + n] = np.nan
+        W[_LAST_VIOLATION * L + n] = -1.0
+        for ell in range(n_rules):
+            for i in range(3):
+                theta[(i * n_rules + ell) * L + n] = theta0[ell, i]
+        if merged:
+            merged_logit_table(centres, in_scale, eta_d[run], table)
+            for ell in range(n_rules):
+                bias[ell * L + n] = table[ell, N_MERGED_INPUTS]
+            slopes[:, :] = table
+    alive = np.ones(L, dtype=np.bool_)
+    k_end = np.full(L, n_steps + 1)
+    n_alive = L
+    row_i = 0
+    next_row_k = 0 if every > 0 else -1  # a counter, not k % every (an integer division)
+
+    for k in range(n_steps + 1):
+        t = k * dt
+        g0 = 2 * k * substeps
+        d_u0, d_v0, d_r0 = dist_tab[g0, 0], dist_tab[g0, 1], dist_tab[g0, 2]
+        # ---- controller: errors, sliding variable, acceleration command, force
+        for n in range(L):
+            c = W[_C * L + n]
+            s = W[_S * L + n]
+            u = W[_U * L + n]
+            v = W[_V * L + n]
+            r = W[_R * L + n]
+            W[_E * L + n] = W[_X * L + n] - W[_ETA_D * L + n]
+            W[(_E + 1) * L + n] = W[_Y * L + n] - W[(_ETA_D + 1) * L + n]
+            W[(_ED) * L + n], W[(_ED + 1) * L + n] = body_to_earth(c, s, u, v)
+            W[(_ED + 2) * L + n] = r
+            W[_JD * L + n], W[(_JD + 1) * L + n] = j_dot_nu(c, s, u, v, r)
+        for n in range(L):
+            W[(_E + 2) * L + n] = wrap_angle(W[_PSI * L + n] - W[(_ETA_D + 2) * L + n])
+        if kind == KIND_SMC:
+            for i in range(3):
+                for n in range(L):
+                    W[(_A + i) * L + n], W[(_SV + i) * L + n] = smc_axis(
+                        W[(_E + i) * L + n], W[(_ED + i) * L + n], gains[i], gains[3 + i],
+                        gains[6 + i], gains[11 + i],
+                    )  # fmt: skip
+        elif kind == KIND_NTSMC or fls:
+            # y = |e_dot|^(1/q): a vectorised cube root for the paper's q = 3, else libm
+            if q_int == 3:
+                for i in range(3):
+                    for n in range(L):
+                        W[(_ROOT + i) * L + n] = cbrt_normal(abs(W[(_ED + i) * L + n]))
+                for i in range(3):
+                    for n in range(L):
+                        y = abs(W[(_ED + i) * L + n])
+                        if not (_TINY <= y <= _HUGE):  # 0 and the subnormals
+                            W[(_ROOT + i) * L + n] = y ** (1.0 / 3.0)
+            else:
+                for i in range(3):
+                    for n in range(L):
+                        W[(_ROOT + i) * L + n] = abs(W[(_ED + i) * L + n]) ** inv_q
+            for i in range(3):
+                for n in range(L):
+                    W[(_A + i) * L + n], W[(_SV + i) * L + n] = ntsmc_axis_root(
+                        W[(_E + i) * L + n], W[(_ED + i) * L + n], W[(_ROOT + i) * L + n],
+                        gains[i], gains[3 + i], p_int, q_int, gains[11 + i],
+                    )  # fmt: skip
+            if fls:
+                _fls_lanes(
+                    W, L, k, merged, n_in, n_rules, logits, xi, theta, bias, slopes, centres,
+                    inv_width, in_scale, inv_dt,
+                )  # fmt: skip
+        else:
+            for i in range(3):
+                for n in range(L):
+                    W[(_A + i) * L + n] = 0.0
+                    W[(_SV + i) * L + n] = 0.0
+        if kind == KIND_NONE:
+            for i in range(3):
+                for n in range(L):
+                    W[(_TAU + i) * L + n] = 0.0
+        else:
+            _force_lanes(
+                W, L, mapping, M_hat, p_hat, K23_hat, rho, aero_kind, aero_c, aero_table,
+                tau_max,
+            )  # fmt: skip
+        if fls:
+            _adapt_lanes(W, L, n_rules, xi, theta, gamma_W, beta_W, dt)
+        for n in range(L):
+            W[(_ED_PREV) * L + n] = W[_ED * L + n]
+            W[(_ED_PREV + 1) * L + n] = W[(_ED + 1) * L + n]
+            W[(_ED_PREV + 2) * L + n] = W[(_ED + 2) * L + n]
+
+        # ---- first RK4 stage, shared with the log of the true f = eta_ddot - a
+        _derivative_lanes(W, L, _U, d_u0, d_v0, d_r0, rho, wind_x, wind_y, aero_kind, aero_c,
+                          aero_table, _K1)  # fmt: skip
+
+        # ---- online metrics
+        _metrics_lanes(W, L, k, t, n_steps, dt, tol)
+
+        # ---- log
+        if k == next_row_k:  # every > 0: the kept samples k = 0, every, 2 every, ...
+            for n in range(n_real):
+                if alive[n]:
+                    _log_lane(W, L, n, traj[runs[n], row_i])
+            row_i += 1
+            next_row_k += every
+
+        if k == n_steps:
+            break
+
+        # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
+        for sub in range(substeps):
+            g = 2 * (k * substeps + sub)
+            d_um, d_vm, d_rm = dist_tab[g + 1, 0], dist_tab[g + 1, 1], dist_tab[g + 1, 2]
+            d_u1, d_v1, d_r1 = dist_tab[g + 2, 0], dist_tab[g + 2, 1], dist_tab[g + 2, 2]
+            d_us, d_vs, d_rs = dist_tab[g, 0], dist_tab[g, 1], dist_tab[g, 2]
+            if sub == 0:
+                _accumulate_lanes(W, L, _K1, 1.0, True)
+                _stage_lanes(W, L, _K1, 0.5 * h)
+            else:
+                _derivative_lanes(W, L, _U, d_us, d_vs, d_rs, rho, wind_x, wind_y, aero_kind,
+                                  aero_c, aero_table, _D)  # fmt: skip
+                _accumulate_lanes(W, L, _D, 1.0, True)
+                _stage_lanes(W, L, _D, 0.5 * h)
+            _derivative_lanes(W, L, _ST, d_um, d_vm, d_rm, rho, wind_x, wind_y, aero_kind,
+                              aero_c, aero_table, _D)  # fmt: skip
+            _accumulate_lanes(W, L, _D, 2.0, False)
+            _stage_lanes(W, L, _D, 0.5 * h)
+            _derivative_lanes(W, L, _ST, d_um, d_vm, d_rm, rho, wind_x, wind_y, aero_kind,
+                              aero_c, aero_table, _D)  # fmt: skip
+            _accumulate_lanes(W, L, _D, 2.0, False)
+            _stage_lanes(W, L, _D, h)
+            _derivative_lanes(W, L, _ST, d_u1, d_v1, d_r1, rho, wind_x, wind_y, aero_kind,
+                              aero_c, aero_table, _D)  # fmt: skip
+            _accumulate_lanes(W, L, _D, 1.0, False)
+            w = h / 6.0
+            for n in range(L):
+                W[_X * L + n] += w * W[_ACC * L + n]
+                W[_Y * L + n] += w * W[(_ACC + 1) * L + n]
+                dpsi = w * W[(_ACC + 2) * L + n]
+                W[_PSI * L + n] += dpsi
+                W[_DELTA * L + n] = dpsi
+                W[_U * L + n] += w * W[(_ACC + 3) * L + n]
+                W[_V * L + n] += w * W[(_ACC + 4) * L + n]
+                W[_R * L + n] += w * W[(_ACC + 5) * L + n]
+            _rotate_lanes(W, L, _ST + 3)
+            for n in range(L):
+                c = W[(_ST + 3) * L + n]
+                s = W[(_ST + 4) * L + n]
+                # one Newton step on 1/|(c, s)| keeps the pair on the unit circle
+                norm = 1.5 - 0.5 * (c * c + s * s)
+                W[_C * L + n] = c * norm
+                W[_S * L + n] = s * norm
+
+        # ---- status: a run that fails stops here; its lane idles at a safe state
+        n_bad = 0
+        for n in range(L):
+            x = W[_X * L + n]
+            y = W[_Y * L + n]
+            psi = W[_PSI * L + n]
+            u = W[_U * L + n]
+            v = W[_V * L + n]
+            r = W[_R * L + n]
+            finite = (
+                math.isfinite(x) and math.isfinite(y) and math.isfinite(psi)
+                and math.isfinite(u) and math.isfinite(v) and math.isfinite(r)
+            )  # fmt: skip
+            code = (
+                2 if not finite
+                else (1 if math.sqrt(u * u + v * v) > max_speed or abs(r) > max_yaw_rate
+                      else 0)
+            )  # fmt: skip
+            W[(_AUX + 3) * L + n] = code
+            n_bad += code != 0
+        if n_bad > 0:
+            for n in range(L):
+                code = int(W[(_AUX + 3) * L + n])
+                if code == 0 or not alive[n]:
+                    continue
+                alive[n] = False
+                n_alive -= 1
+                k_end[n] = k + 1
+                if n < n_real:
+                    _finish_lane(W, L, n, runs[n], code, k + 1, dt, n_steps, every, traj, met,
+                                 status, steps)  # fmt: skip
+                _idle_lane(W, L, n, n_rules, theta)
+            if n_alive == 0:
+                break
+
+    for n in range(n_real):
+        if alive[n]:
+            _finish_lane(W, L, n, runs[n], 0, n_steps + 1, dt, n_steps, every, traj, met,
+                         status, steps)  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def _batch_kernel(
+    lanes: tuple[int, ...],
+    groups: npt.NDArray[np.int64],
+    n_real: npt.NDArray[np.int64],
+    x0: FloatArray,
+    eta_d: FloatArray,
+    plant: FloatArray,
+    shared: BatchInputs,
+    traj: FloatArray,
+    met: FloatArray,
+    status: npt.NDArray[np.int8],
+    steps: npt.NDArray[np.int64],
+) -> None:
+    """Simulate every group of runs of a batch, spread over the cores with ``prange``.
+
+    ``groups`` (n_groups, L) holds the runs of each group, ``n_real`` how many are real.
+    """
+    for g in prange(groups.shape[0]):
+        _run_group(lanes, groups[g], n_real[g], x0, eta_d, plant, shared, traj, met, status,
+                   steps)  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
 def _batch_kernel_serial(
+    lanes: tuple[int, ...],
+    groups: npt.NDArray[np.int64],
+    n_real: npt.NDArray[np.int64],
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
@@ -657,8 +1081,9 @@ def _batch_kernel_serial(
     steps: npt.NDArray[np.int64],
 ) -> None:
     """:func:`_batch_kernel` on one thread, without the GIL (for threaded task runners)."""
-    for n in range(x0.shape[0]):
-        status[n], steps[n] = _run_member(n, x0, eta_d, plant, shared, traj, met)
+    for g in range(groups.shape[0]):
+        _run_group(lanes, groups[g], n_real[g], x0, eta_d, plant, shared, traj, met, status,
+                   steps)  # fmt: skip
 
 
 def _plausible_plants(p: FloatArray) -> npt.NDArray[np.bool_]:
@@ -803,6 +1228,13 @@ def run_batch(
     )  # fmt: skip
     kernel = _batch_kernel if parallel else _batch_kernel_serial
     plants = np.array(plant_arr, dtype=np.float64, order="C", copy=True)  # writable, as _as_rows
-    kernel(x0, eta_d_a, plants, shared, traj, met, status, steps)
+    # groups of LANES runs in lockstep (the last one padded with its last run), or one run
+    # per group for a batch too small to fill two groups; the bits are the same either way
+    lanes = LANES if n_runs >= 2 * LANES else 1
+    n_groups = -(-n_runs // lanes)
+    groups = np.minimum(np.arange(n_groups * lanes).reshape(n_groups, lanes), n_runs - 1)
+    n_real = np.minimum(n_runs - np.arange(n_groups) * lanes, lanes).astype(np.int64)
+    kernel((0,) * lanes, groups.astype(np.int64), n_real, x0, eta_d_a, plants, shared, traj,
+           met, status, steps)  # fmt: skip
     t = np.arange(n_rows, dtype=np.float64) * (dt * every) if every > 0 else np.zeros(0)
     return BatchArrays(t=t, trajectories=traj, metrics=met, status=status, steps=steps)

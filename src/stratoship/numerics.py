@@ -23,7 +23,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["exp_nonpositive"]
+__all__ = ["INT_POWER_MAX", "cbrt_normal", "exp_nonpositive", "int_power"]
 
 _LOG2E: Final = 1.4426950408889634  # 1 / ln 2
 # ln 2 split in two (Cody and Waite): _LN2_HI has 32 significant bits, so n * _LN2_HI is
@@ -100,3 +100,82 @@ def exp_nonpositive(x: float) -> float:
     p = o0 + r8 * o1
     two_n = _bits_float((_float_bits(t) - _ROUND_BITS + 1023) << 52)
     return p * two_n
+
+
+_ONE_BITS: Final = 4607182418800017408.0  # the bits of 1.0 (1023 * 2^52), as a float
+
+
+@njit(cache=True, inline="always")
+def cbrt_normal(x: float) -> float:
+    """The cube root of a positive normal float, relative error about 1 eps; branch-free.
+
+    Parameters
+    ----------
+    x : float
+        A positive normal number (``2.2e-308 <= x < inf``). Zero, subnormals, infinity and
+        NaN give garbage: the caller routes them to ``x ** (1 / 3)``.
+
+    Returns
+    -------
+    float
+        ``x^(1/3)``.
+
+    Notes
+    -----
+    ``w = x^(-1/3)`` first, from the bits: a float's bits are close to an affine function
+    of its base-2 logarithm, so ``bits(w) ~ bits(1) - (bits(x) - bits(1)) / 3`` is within 9 %.
+    Five Newton steps on ``w^-3 = x``, ``w <- (4/3) w - (x/3) w^4`` (no division; the error
+    squares each step: 9e-2, 2e-2, 4e-4, 5e-7, 7e-13, below eps), then ``y = x w^2`` and one
+    Newton step on ``y^3 = x`` itself, ``y <- y - (y - x / y^2) / 3``, for the last bits.
+    """
+    w = _bits_float(int(_ONE_BITS - (float(_float_bits(x)) - _ONE_BITS) * (1.0 / 3.0)))
+    # five Newton steps w <- (4/3) w - (x/3) w^4, unrolled (LLVM vectorises innermost loops
+    # only), four operations deep each; every product stays within x^(-2/3) .. x^(2/3)
+    w = w * (4.0 / 3.0) - ((x * w) * w) * ((w * w) * (1.0 / 3.0))
+    w = w * (4.0 / 3.0) - ((x * w) * w) * ((w * w) * (1.0 / 3.0))
+    w = w * (4.0 / 3.0) - ((x * w) * w) * ((w * w) * (1.0 / 3.0))
+    w = w * (4.0 / 3.0) - ((x * w) * w) * ((w * w) * (1.0 / 3.0))
+    w = w * (4.0 / 3.0) - ((x * w) * w) * ((w * w) * (1.0 / 3.0))
+    y = x * (w * w)
+    return y - (y - x / (y * y)) * (1.0 / 3.0)
+
+
+#: The largest exponent :func:`int_power` takes.
+INT_POWER_MAX: Final = 127
+
+
+@njit(cache=True, inline="always")
+def int_power(y: float, n: int) -> float:
+    """``y ** n`` for an integer ``0 <= n <= 127``, by square and multiply; branch-free.
+
+    Seven fixed steps over the bits of ``n`` (selects, no loop), so a loop of them over
+    many ``y`` vectorises; numba's own ``y ** n`` loops over the bits, which keeps LLVM from
+    vectorising the loop around it. ``y^5 = y (y^2)^2``: three roundings, not four.
+
+    Parameters
+    ----------
+    y : float
+        Base.
+    n : int
+        Exponent, ``0 <= n <= INT_POWER_MAX`` (the caller checks).
+
+    Returns
+    -------
+    float
+        ``y^n`` (``y^0 = 1``).
+    """
+    out = 1.0
+    b = y
+    out = out * b if n & 1 else out
+    b = b * b
+    out = out * b if n & 2 else out
+    b = b * b
+    out = out * b if n & 4 else out
+    b = b * b
+    out = out * b if n & 8 else out
+    b = b * b
+    out = out * b if n & 16 else out
+    b = b * b
+    out = out * b if n & 32 else out
+    b = b * b
+    return out * b if n & 64 else out

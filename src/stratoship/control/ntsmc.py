@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -20,8 +20,12 @@ from stratoship.control.base import (
     diag3,
     switch,
 )
+from stratoship.numerics import INT_POWER_MAX, int_power
 
-__all__ = ["NTSMC", "finite_time", "ntsmc_axis", "validate_pq"]
+__all__ = ["NTSMC", "Q_MAX", "finite_time", "ntsmc_axis", "ntsmc_axis_root", "validate_pq"]
+
+#: The largest q the engine takes (its integer powers go up to 2 q - 1 <= INT_POWER_MAX).
+Q_MAX: Final = (INT_POWER_MAX + 1) // 2
 
 
 def validate_pq(p: int, q: int) -> None:
@@ -39,6 +43,8 @@ def validate_pq(p: int, q: int) -> None:
             raise ValueError(f"controller.{field} must be a positive odd integer, got {value!r}")
     if not (1.0 < p / q < 2.0):
         raise ValueError(f"controller.p / controller.q must be in (1, 2), got p={p}, q={q}")
+    if q > Q_MAX:
+        raise ValueError(f"controller.q must be <= {Q_MAX}, got {q!r}")
 
 
 @dataclass(frozen=True, slots=True, init=False)
@@ -124,7 +130,7 @@ def ntsmc_axis(
     lam, kappa : float
         Surface and switching gains of this axis.
     p, q : int
-        The NTSM exponents (odd, 1 < p/q < 2).
+        The NTSM exponents (odd, 1 < p/q < 2, ``q <= Q_MAX``).
     phi : float
         Boundary-layer width (0 = sign()).
 
@@ -132,16 +138,22 @@ def ntsmc_axis(
     -------
     tuple of float
         ``(a, s)``.
-
-    Notes
-    -----
-    Both odd powers come from one root: with ``y = |e_dot|^(1/q)``,
-    ``|e_dot|^(p/q) = y^p`` and ``|e_dot|^(2 - p/q) = y^(2q - p)`` (integer powers).
     """
-    y = abs(e_dot) ** (1.0 / q)
+    return ntsmc_axis_root(e, e_dot, abs(e_dot) ** (1.0 / q), lam, kappa, p, q, phi)
+
+
+@njit(cache=True, inline="always")
+def ntsmc_axis_root(
+    e: float, e_dot: float, y: float, lam: float, kappa: float, p: int, q: int, phi: float
+) -> tuple[float, float]:
+    """:func:`ntsmc_axis` given the root ``y = |e_dot|^(1/q)`` (which the engine computes).
+
+    Both odd powers come from one root: ``|e_dot|^(p/q) = y^p`` and
+    ``|e_dot|^(2 - p/q) = y^(2q - p)`` (integer powers, :func:`int_power`; ``p < 2q``).
+    """
     # copysign, not a branch on the sign of e_dot (which chatters in the sliding phase)
-    pow_pq = math.copysign(y**p, e_dot)
-    pow_2pq = math.copysign(y ** (2 * q - p), e_dot)
+    pow_pq = math.copysign(int_power(y, p), e_dot)
+    pow_2pq = math.copysign(int_power(y, 2 * q - p), e_dot)
     s = e + pow_pq / lam
     a = -(q / p) * lam * pow_2pq - kappa * switch(s, phi)
     return a, s

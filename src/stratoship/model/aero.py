@@ -39,6 +39,7 @@ __all__ = [
     "DefaultAero",
     "NoAero",
     "TabulatedAero",
+    "aero_default",
     "aero_forces",
     "aero_model",
 ]
@@ -259,13 +260,7 @@ def aero_forces(
         return 0.0, 0.0, 0.0
     half_rho = 0.5 * rho
     if kind == AERO_DEFAULT:
-        # Q cos^2 b = rho u_r^2 / 2, Q sin 2b = rho u_r v_r, Q sin b |sin b| = rho v_r |v_r| / 2.
-        X = half_rho * K23 * coefficients[0] * u_r * u_r
-        Y = rho * K23 * coefficients[1] * u_r * v_r + half_rho * K23 * coefficients[2] * v_r * abs(
-            v_r
-        )
-        N = rho * K * coefficients[3] * u_r * v_r
-        return X, Y, N
+        return aero_default(u_r, v_r, rho, K, K23, coefficients)
     V2 = u_r * u_r + v_r * v_r
     if V2 == 0.0:
         return 0.0, 0.0, 0.0
@@ -279,3 +274,33 @@ def aero_forces(
     c_n = (1.0 - w) * table[2, k] + w * table[2, k + 1]
     Q = half_rho * V2
     return Q * K23 * c_x, Q * K23 * c_y, Q * K * c_n
+
+
+@njit(cache=True, inline="always")
+def aero_default(
+    u_r: float, v_r: float, rho: float, K: float, K23: float, coefficients: FloatArray
+) -> tuple[float, float, float]:
+    """:func:`aero_forces` of the default algebraic model (kind 1), inlined where it is used.
+
+    Parameters
+    ----------
+    u_r, v_r : float
+        Air-relative body velocity, m/s.
+    rho : float
+        Air density, kg/m^3.
+    K, K23 : float
+        Hull volume (m^3) and ``K^(2/3)`` (m^2).
+    coefficients : numpy.ndarray, shape (4,)
+        ``C_X, C_Y1, C_Y2, C_N`` (:class:`DefaultAero`).
+
+    Returns
+    -------
+    tuple of float
+        ``X_a`` (N), ``Y_a`` (N), ``N_a`` (N m).
+    """
+    half_rho = 0.5 * rho
+    # Q cos^2 b = rho u_r^2 / 2, Q sin 2b = rho u_r v_r, Q sin b |sin b| = rho v_r |v_r| / 2.
+    X = half_rho * K23 * coefficients[0] * u_r * u_r
+    Y = rho * K23 * coefficients[1] * u_r * v_r + half_rho * K23 * coefficients[2] * v_r * abs(v_r)
+    N = rho * K * coefficients[3] * u_r * v_r
+    return X, Y, N

@@ -20,11 +20,35 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from stratoship.model.aero import aero_forces
+from stratoship.model.aero import aero_default, aero_forces
 
-__all__ = ["coriolis", "mass_matrix_inverse", "n_vector", "nu_dot"]
+__all__ = ["coriolis", "mass_matrix", "mass_matrix_inverse", "n_vector", "n_vector_default"]
 
 FloatArray = npt.NDArray[np.float64]
+
+
+@njit(cache=True)
+def mass_matrix(p: FloatArray) -> FloatArray:
+    """The mass matrix (3), ``M = M_RB + M_A``.
+
+    Parameters
+    ----------
+    p : numpy.ndarray, shape (9,)
+        Packed airship parameters.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        ``M`` in kg, kg m, kg m^2.
+    """
+    m, m_u, m_v, I_z, I_r, x_G, y_G = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    M = np.zeros((3, 3))
+    M[0, 0] = m + m_u
+    M[0, 2] = M[2, 0] = -m * y_G
+    M[1, 1] = m + m_v
+    M[1, 2] = M[2, 1] = m * x_G
+    M[2, 2] = I_z + I_r
+    return M
 
 
 @njit(cache=True)
@@ -64,14 +88,25 @@ def mass_matrix_inverse(p: FloatArray) -> FloatArray:
 
 @njit(cache=True, inline="always")
 def coriolis(
-    p: FloatArray, u: float, v: float, r: float, u_r: float, v_r: float
+    m: float,
+    m_u: float,
+    m_v: float,
+    x_G: float,
+    y_G: float,
+    u: float,
+    v: float,
+    r: float,
+    u_r: float,
+    v_r: float,
 ) -> tuple[float, float, float]:
     """Rigid-body and added-mass Coriolis-centripetal terms ``C_RB(nu) nu + C_A(nu_r) nu_r``.
 
     Parameters
     ----------
-    p : numpy.ndarray, shape (9,)
-        Packed airship parameters.
+    m, m_u, m_v : float
+        Mass and added masses, kg.
+    x_G, y_G : float
+        Centre of gravity in body axes, m.
     u, v, r : float
         Body velocity (m/s, m/s, rad/s).
     u_r, v_r : float
@@ -82,7 +117,6 @@ def coriolis(
     tuple of float
         Force (N, N) and yaw moment (N m).
     """
-    m, m_u, m_v, x_G, y_G = p[0], p[1], p[2], p[5], p[6]
     c_u = -m * v * r - m * x_G * r * r - m_v * v_r * r
     c_v = m * u * r - m * y_G * r * r + m_u * u_r * r
     c_r = m * x_G * u * r + m * y_G * v * r + (m_v - m_u) * u_r * v_r
@@ -91,7 +125,12 @@ def coriolis(
 
 @njit(cache=True, inline="always")
 def n_vector(
-    p: FloatArray,
+    m: float,
+    m_u: float,
+    m_v: float,
+    x_G: float,
+    y_G: float,
+    K: float,
     K23: float,
     rho: float,
     aero_kind: int,
@@ -105,10 +144,16 @@ def n_vector(
 ) -> tuple[float, float, float]:
     """The nonlinear term ``N(nu) = C_RB(nu) nu + C_A(nu_r) nu_r - F_a(nu_r)`` of (2), (5)-(8).
 
+    The airship's parameters come as scalars (the engine keeps one airship per lane).
+
     Parameters
     ----------
-    p : numpy.ndarray, shape (9,)
-        Packed airship parameters.
+    m, m_u, m_v : float
+        Mass and added masses, kg.
+    x_G, y_G : float
+        Centre of gravity in body axes, m.
+    K : float
+        Hull volume, m^3.
     K23 : float
         ``K^(2/3)``, m^2.
     rho : float
@@ -127,59 +172,35 @@ def n_vector(
     """
     u_r = u - u_w
     v_r = v - v_w
-    c_u, c_v, c_r = coriolis(p, u, v, r, u_r, v_r)
-    X, Y, Nm = aero_forces(u_r, v_r, rho, p[8], K23, aero_kind, aero_c, aero_table)
+    c_u, c_v, c_r = coriolis(m, m_u, m_v, x_G, y_G, u, v, r, u_r, v_r)
+    X, Y, Nm = aero_forces(u_r, v_r, rho, K, K23, aero_kind, aero_c, aero_table)
     return c_u - X, c_v - Y, c_r - Nm
 
 
 @njit(cache=True, inline="always")
-def nu_dot(
-    p: FloatArray,
-    Minv: FloatArray,
+def n_vector_default(
+    m: float,
+    m_u: float,
+    m_v: float,
+    x_G: float,
+    y_G: float,
+    K: float,
     K23: float,
     rho: float,
-    aero_kind: int,
     aero_c: FloatArray,
-    aero_table: FloatArray,
     u: float,
     v: float,
     r: float,
     u_w: float,
     v_w: float,
-    f_u: float,
-    f_v: float,
-    f_r: float,
 ) -> tuple[float, float, float]:
-    """Body acceleration from (2): ``nu_dot = M^-1 (tau + tau_d - N(nu))``.
+    """:func:`n_vector` with the default aerodynamics, every call inlined (no branch left).
 
-    Parameters
-    ----------
-    p : numpy.ndarray, shape (9,)
-        Packed airship parameters.
-    Minv : numpy.ndarray, shape (3, 3)
-        Inverse of the mass matrix of ``p``.
-    K23 : float
-        ``K^(2/3)``, m^2.
-    rho, aero_kind, aero_c, aero_table
-        Air density (kg/m^3) and the packed aerodynamic model.
-    u, v, r : float
-        Body velocity (m/s, m/s, rad/s).
-    u_w, v_w : float
-        Wind in body axes, m/s.
-    f_u, f_v, f_r : float
-        Total applied force and moment ``tau + tau_d`` (N, N, N m).
-
-    Returns
-    -------
-    tuple of float
-        ``u_dot, v_dot`` (m/s^2) and ``r_dot`` (rad/s^2).
+    The same arithmetic as :func:`n_vector` with ``aero_kind = 1``; a loop of these over many
+    airships vectorises, which a loop with a call in it does not.
     """
-    N_u, N_v, N_r = n_vector(p, K23, rho, aero_kind, aero_c, aero_table, u, v, r, u_w, v_w)
-    b_u = f_u - N_u
-    b_v = f_v - N_v
-    b_r = f_r - N_r
-    return (
-        Minv[0, 0] * b_u + Minv[0, 1] * b_v + Minv[0, 2] * b_r,
-        Minv[1, 0] * b_u + Minv[1, 1] * b_v + Minv[1, 2] * b_r,
-        Minv[2, 0] * b_u + Minv[2, 1] * b_v + Minv[2, 2] * b_r,
-    )
+    u_r = u - u_w
+    v_r = v - v_w
+    c_u, c_v, c_r = coriolis(m, m_u, m_v, x_G, y_G, u, v, r, u_r, v_r)
+    X, Y, Nm = aero_default(u_r, v_r, rho, K, K23, aero_c)
+    return c_u - X, c_v - Y, c_r - Nm

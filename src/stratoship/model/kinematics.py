@@ -6,10 +6,19 @@ Scalar kernels compiled with numba; they also run as plain Python through ``.py_
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from numba import njit
 
-__all__ = ["body_to_earth", "earth_to_body", "j_dot_nu", "rotate_small", "wrap_angle"]
+__all__ = [
+    "ROTATE_TAYLOR_MAX",
+    "body_to_earth",
+    "earth_to_body",
+    "j_dot_nu",
+    "rotate_small",
+    "rotate_taylor",
+    "wrap_angle",
+]
 
 
 @njit(cache=True, inline="always")
@@ -79,21 +88,34 @@ def j_dot_nu(c: float, s: float, u: float, v: float, r: float) -> tuple[float, f
     return r * (-u * s - v * c), r * (u * c - v * s)
 
 
+#: The largest ``|delta|`` for which :func:`rotate_taylor` is exact to double precision, rad.
+ROTATE_TAYLOR_MAX: Final = 0.01
+
+
 @njit(cache=True, inline="always")
 def rotate_small(c: float, s: float, delta: float) -> tuple[float, float]:
     """``(cos(psi + delta), sin(psi + delta))`` from ``c = cos psi``, ``s = sin psi``.
 
     The RK4 stages turn the heading by ``delta = h r`` (tiny); for ``|delta| < 0.01`` the
     Taylor series of cos/sin to the 8th/9th power is exact to double precision (truncation
-    below 1e-22), so the stages need no new trigonometric call. Larger angles use math.
+    below 1e-22), so the stages need no new trigonometric call (:func:`rotate_taylor`).
+    Larger angles use math.
     """
-    if abs(delta) < 0.01:
-        d2 = delta * delta
-        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))))
-        sd = delta * (
-            1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0 - d2 / 362880.0)))
-        )
-    else:
-        cd = math.cos(delta)
-        sd = math.sin(delta)
+    if abs(delta) < ROTATE_TAYLOR_MAX:
+        return rotate_taylor(c, s, delta)
+    cd = math.cos(delta)
+    sd = math.sin(delta)
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@njit(cache=True, inline="always")
+def rotate_taylor(c: float, s: float, delta: float) -> tuple[float, float]:
+    """:func:`rotate_small` by the Taylor series alone: exact for ``|delta| < 0.01``; no call.
+
+    The engine computes this for every run of a group at once and redoes the rare larger
+    angles with :func:`rotate_small`.
+    """
+    d2 = delta * delta
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))))
+    sd = delta * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0 - d2 / 362880.0))))
     return c * cd - s * sd, s * cd + c * sd
