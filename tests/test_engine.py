@@ -14,6 +14,7 @@ from stratoship.control import FLSFTSMC, NTSMC, SMC, Controller, FuzzyApproximat
 from stratoship.disturbances import Disturbance, yang2019_disturbance
 from stratoship.engine import (
     CHANNELS,
+    LANES,
     METRIC_NAMES,
     BatchArrays,
     Limits,
@@ -156,6 +157,42 @@ def test_bitwise_determinism_and_batch_independence(controller: Controller) -> N
         _assert_same(first, j + 1, middle, j)
     # the runs really differ (the FLS weights are per run, not shared)
     assert not np.array_equal(first.trajectories[0], first.trajectories[1])
+
+
+@pytest.mark.parametrize(
+    ("controller", "aero", "substeps"),
+    [
+        (NoControl(), DefaultAero(), 1),
+        (SMC(), DefaultAero(), 1),
+        (NTSMC(), DefaultAero(), 2),
+        (FLSFTSMC(), DefaultAero(), 1),
+        (FLSFTSMC(fls=FuzzyApproximator(n_rules=5)), NoAero(), 1),
+    ],
+    ids=["none", "smc", "ntsmc-substeps", "fls-ftsmc", "fls-5-rules-no-aero"],
+)
+def test_a_run_in_a_lane_group_has_the_bits_of_the_run_alone(
+    controller: Controller, aero: Any, substeps: int
+) -> None:
+    """A batch large enough for lane groups (two full, one padded) against each run alone.
+
+    Every run has its own target and initial velocity; run 5 diverges inside its group
+    (a lane that stops while its neighbours go on); the actuator limits are on.
+    """
+    n = 2 * LANES + 3
+    plants = _plants(n)
+    rng = np.random.default_rng(3)
+    eta_d = np.array(YANG2019["eta_d"]) + rng.uniform(-200.0, 200.0, (n, 3)) * [1, 1, 0.001]
+    nu0 = np.array(YANG2019["nu0"]) + rng.uniform(-1.0, 1.0, (n, 3)) * [1, 1, 0.001]
+    nu0[5] = (1e6, 0.0, 0.0)
+    kwargs = {**YANG2019, "aero": aero, "duration": 10.0, "substeps": substeps,
+              "save": Trajectories(every=7), "limits": Limits(tau_max=(500.0, 500.0, 5e4))}  # fmt: skip
+    batch = run_batch(plant=plants, controller=controller, **{**kwargs, "eta_d": eta_d, "nu0": nu0})
+    assert batch.status[5] == Status.DIVERGED
+    assert np.all(batch.status[np.arange(n) != 5] == Status.OK)
+    for i in (0, 5, 6, LANES + 1, n - 1):
+        alone = run_batch(plant=[plants[i]], controller=controller,
+                          **{**kwargs, "eta_d": eta_d[i], "nu0": nu0[i]})  # fmt: skip
+        _assert_same(batch, i, alone, 0)
 
 
 def test_read_only_inputs_give_the_same_bits() -> None:

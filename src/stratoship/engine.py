@@ -387,16 +387,16 @@ def _fls_lanes(
                 a3 = W[(_IN + 3) * L + n] * b[3] + W[(_IN + 7) * L + n] * b[7]
                 a0 += W[(_IN + 8) * L + n] * b[8]
                 a1 += W[(_IN + 9) * L + n] * b[9]
-                logits[ell * L + n] = bias[ell * L + n] + ((a0 + a1) + (a2 + a3))
+                logits[ell, n] = bias[ell, n] + ((a0 + a1) + (a2 + a3))
         else:
             for n in range(L):
-                logits[ell * L + n] = 0.0
+                logits[ell, n] = 0.0
             for j in range(n_in):
                 c = centres[ell, j]
                 w = inv_width[ell, j]
                 for n in range(L):
                     d = (W[(_IN + j) * L + n] - c) * w
-                    logits[ell * L + n] -= d * d
+                    logits[ell, n] -= d * d
     if L == 1:  # one lane: the same sums, in registers (across arrays, not through memory)
         _softmax_one(W, n_rules, logits, xi, theta)
         return
@@ -404,28 +404,28 @@ def _fls_lanes(
         W[_AUX * L + n] = -np.inf
     for ell in range(n_rules):
         for n in range(L):
-            g = logits[ell * L + n]
+            g = logits[ell, n]
             g_max = W[_AUX * L + n]
             W[_AUX * L + n] = g if g > g_max else g_max
     for ell in range(n_rules):
         for n in range(L):
-            xi[ell * L + n] = exp_nonpositive(logits[ell * L + n] - W[_AUX * L + n])
+            xi[ell, n] = exp_nonpositive(logits[ell, n] - W[_AUX * L + n])
     for n in range(L):
         W[(_AUX + 1) * L + n] = 0.0
     for ell in range(n_rules):
         for n in range(L):
-            W[(_AUX + 1) * L + n] += xi[ell * L + n]
+            W[(_AUX + 1) * L + n] += xi[ell, n]
     for n in range(L):
         W[(_AUX + 1) * L + n] = 1.0 / W[(_AUX + 1) * L + n]
     for ell in range(n_rules):
         for n in range(L):
-            xi[ell * L + n] *= W[(_AUX + 1) * L + n]
+            xi[ell, n] *= W[(_AUX + 1) * L + n]
     for i in range(3):  # f_hat = Theta^T xi, then a -= f_hat
         for n in range(L):
             W[(_FH + i) * L + n] = 0.0
         for ell in range(n_rules):
             for n in range(L):
-                W[(_FH + i) * L + n] += theta[(i * n_rules + ell) * L + n] * xi[ell * L + n]
+                W[(_FH + i) * L + n] += theta[i * n_rules + ell, n] * xi[ell, n]
         for n in range(L):
             W[(_A + i) * L + n] -= W[(_FH + i) * L + n]
 
@@ -438,23 +438,23 @@ def _softmax_one(
     the same order, with the running max and sums in local variables."""
     g_max = -np.inf
     for ell in range(n_rules):
-        g = logits[ell]
+        g = logits[ell, 0]
         g_max = g if g > g_max else g_max
     for ell in range(n_rules):  # a loop of its own, so LLVM vectorises it over the rules
-        xi[ell] = exp_nonpositive(logits[ell] - g_max)
+        xi[ell, 0] = exp_nonpositive(logits[ell, 0] - g_max)
     total = 0.0
     for ell in range(n_rules):
-        total += xi[ell]
+        total += xi[ell, 0]
     inv_total = 1.0 / total
     for ell in range(n_rules):
-        xi[ell] *= inv_total
+        xi[ell, 0] *= inv_total
     f0 = 0.0
     f1 = 0.0
     f2 = 0.0
     for ell in range(n_rules):
-        f0 += theta[ell] * xi[ell]
-        f1 += theta[n_rules + ell] * xi[ell]
-        f2 += theta[2 * n_rules + ell] * xi[ell]
+        f0 += theta[ell, 0] * xi[ell, 0]
+        f1 += theta[n_rules + ell, 0] * xi[ell, 0]
+        f2 += theta[2 * n_rules + ell, 0] * xi[ell, 0]
     W[_FH] = f0
     W[_FH + 1] = f1
     W[_FH + 2] = f2
@@ -475,14 +475,13 @@ def _adapt_lanes(
         s1 = W[(_SV + 1) * L + n]
         s2 = W[(_SV + 2) * L + n]
         W[(_AUX + 2) * L + n] = 1.0 / (1.0 + g * beta_W * math.sqrt(s0 * s0 + s1 * s1 + s2 * s2))
-    for i in range(3):
-        for ell in range(n_rules):
-            for n in range(L):
-                gx = g * xi[ell * L + n]
-                th = theta[(i * n_rules + ell) * L + n]
-                theta[(i * n_rules + ell) * L + n] = (th + gx * W[(_SV + i) * L + n]) * W[
-                    (_AUX + 2) * L + n
-                ]
+    for ell in range(n_rules):
+        for n in range(L):  # the three axes in one body: too big to unroll, so it vectorises
+            gx = g * xi[ell, n]
+            shrink = W[(_AUX + 2) * L + n]
+            for i in range(3):
+                th = theta[i * n_rules + ell, n]
+                theta[i * n_rules + ell, n] = (th + gx * W[(_SV + i) * L + n]) * shrink
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -519,17 +518,20 @@ def _force_lanes(
             tau_u = m00 * b_u + m01 * b_v + m02 * b_r
             tau_v = m10 * b_u + m11 * b_v + m12 * b_r
             tau_r = m20 * b_u + m21 * b_v + m22 * b_r
-            if mapping == MAP_MODEL and L > 1 and aero_kind == AERO_DEFAULT:
-                N_u, N_v, N_r = n_vector_default(
-                    p_hat[0], p_hat[1], p_hat[2], p_hat[5], p_hat[6], p_hat[8], K23_hat, rho,
-                    aero_c, W[_U * L + n], W[_V * L + n], W[_R * L + n], 0.0, 0.0,
-                )  # fmt: skip
-            elif mapping == MAP_MODEL:
-                N_u, N_v, N_r = n_vector(
-                    p_hat[0], p_hat[1], p_hat[2], p_hat[5], p_hat[6], p_hat[8], K23_hat, rho,
-                    aero_kind, aero_c, aero_table, W[_U * L + n], W[_V * L + n], W[_R * L + n],
-                    0.0, 0.0,
-                )  # fmt: skip
+            if mapping == MAP_MODEL:  # the nominal N_hat(nu), inlined over several lanes
+                u = W[_U * L + n]
+                v = W[_V * L + n]
+                r = W[_R * L + n]
+                if L > 1 and aero_kind == AERO_DEFAULT:
+                    N_u, N_v, N_r = n_vector_default(
+                        p_hat[0], p_hat[1], p_hat[2], p_hat[5], p_hat[6], p_hat[8], K23_hat,
+                        rho, aero_c, u, v, r, 0.0, 0.0,
+                    )  # fmt: skip
+                else:
+                    N_u, N_v, N_r = n_vector(
+                        p_hat[0], p_hat[1], p_hat[2], p_hat[5], p_hat[6], p_hat[8], K23_hat,
+                        rho, aero_kind, aero_c, aero_table, u, v, r, 0.0, 0.0,
+                    )  # fmt: skip
                 tau_u += N_u
                 tau_v += N_v
                 tau_r += N_r
@@ -684,7 +686,7 @@ def _idle_lane(W: FloatArray, L: int, n: int, n_rules: int, theta: FloatArray) -
     W[_C * L + n] = math.cos(W[_PSI * L + n])
     W[_S * L + n] = math.sin(W[_PSI * L + n])
     for j in range(3 * n_rules):
-        theta[j * L + n] = 0.0
+        theta[j, n] = 0.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -712,32 +714,60 @@ def _derivative_lanes(
     vectorises; one lane (measured faster so) and the other models call
     :func:`stratoship.model.aero.aero_forces`. The arithmetic is the same.
     """
-    for n in range(L):
-        u = W[src * L + n]
-        v = W[(src + 1) * L + n]
-        r = W[(src + 2) * L + n]
-        c = W[(src + 3) * L + n]
-        s = W[(src + 4) * L + n]
-        u_w, v_w = earth_to_body(c, s, wind_x, wind_y)
-        m, m_u, m_v = W[_P * L + n], W[(_P + 1) * L + n], W[(_P + 2) * L + n]
-        x_G, y_G, K = W[(_P + 5) * L + n], W[(_P + 6) * L + n], W[(_P + 8) * L + n]
-        if L > 1 and aero_kind == AERO_DEFAULT:
-            N_u, N_v, N_r = n_vector_default(m, m_u, m_v, x_G, y_G, K, W[_K23 * L + n], rho,
-                                             aero_c, u, v, r, u_w, v_w)  # fmt: skip
-        else:
-            N_u, N_v, N_r = n_vector(m, m_u, m_v, x_G, y_G, K, W[_K23 * L + n], rho, aero_kind,
-                                     aero_c, aero_table, u, v, r, u_w, v_w)  # fmt: skip
-        b_u = W[_TAU * L + n] + d_u - N_u
-        b_v = W[(_TAU + 1) * L + n] + d_v - N_v
-        b_r = W[(_TAU + 2) * L + n] + d_r - N_r
-        for i in range(3):
-            W[(dst + 3 + i) * L + n] = (
-                W[(_MINV + 3 * i) * L + n] * b_u
-                + W[(_MINV + 3 * i + 1) * L + n] * b_v
-                + W[(_MINV + 3 * i + 2) * L + n] * b_r
-            )
-        W[dst * L + n], W[(dst + 1) * L + n] = body_to_earth(c, s, u, v)
-        W[(dst + 2) * L + n] = r
+    if L > 1 and aero_kind == AERO_DEFAULT:
+        coefficients = (aero_c[0], aero_c[1], aero_c[2], aero_c[3])  # scalars, not loads
+        for n in range(L):
+            _derivative_lane(W, L, n, src, d_u, d_v, d_r, rho, wind_x, wind_y, AERO_DEFAULT,
+                             coefficients, aero_table, dst)  # fmt: skip
+    else:
+        for n in range(L):
+            _derivative_lane(W, L, n, src, d_u, d_v, d_r, rho, wind_x, wind_y, aero_kind,
+                             aero_c, aero_table, dst)  # fmt: skip
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _derivative_lane(
+    W: FloatArray,
+    L: int,
+    n: int,
+    src: int,
+    d_u: float,
+    d_v: float,
+    d_r: float,
+    rho: float,
+    wind_x: float,
+    wind_y: float,
+    aero_kind: int,
+    aero_c: FloatArray | tuple[float, ...],
+    aero_table: FloatArray,
+    dst: int,
+) -> None:
+    """:func:`_derivative_lanes` for lane ``n`` (``aero_kind`` a constant where it can be)."""
+    u = W[src * L + n]
+    v = W[(src + 1) * L + n]
+    r = W[(src + 2) * L + n]
+    c = W[(src + 3) * L + n]
+    s = W[(src + 4) * L + n]
+    u_w, v_w = earth_to_body(c, s, wind_x, wind_y)
+    m, m_u, m_v = W[_P * L + n], W[(_P + 1) * L + n], W[(_P + 2) * L + n]
+    x_G, y_G, K = W[(_P + 5) * L + n], W[(_P + 6) * L + n], W[(_P + 8) * L + n]
+    if L > 1 and aero_kind == AERO_DEFAULT:
+        N_u, N_v, N_r = n_vector_default(m, m_u, m_v, x_G, y_G, K, W[_K23 * L + n], rho, aero_c,
+                                         u, v, r, u_w, v_w)  # fmt: skip
+    else:
+        N_u, N_v, N_r = n_vector(m, m_u, m_v, x_G, y_G, K, W[_K23 * L + n], rho, aero_kind,
+                                 aero_c, aero_table, u, v, r, u_w, v_w)  # fmt: skip
+    b_u = W[_TAU * L + n] + d_u - N_u
+    b_v = W[(_TAU + 1) * L + n] + d_v - N_v
+    b_r = W[(_TAU + 2) * L + n] + d_r - N_r
+    for i in range(3):
+        W[(dst + 3 + i) * L + n] = (
+            W[(_MINV + 3 * i) * L + n] * b_u
+            + W[(_MINV + 3 * i + 1) * L + n] * b_v
+            + W[(_MINV + 3 * i + 2) * L + n] * b_r
+        )
+    W[dst * L + n], W[(dst + 1) * L + n] = body_to_earth(c, s, u, v)
+    W[(dst + 2) * L + n] = r
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -824,10 +854,10 @@ def _run_group(
     W = np.zeros(_N_FIXED * L)
     # the rule-sized blocks, arrays of their own (LLVM checks at run time that they do not
     # overlap W, which it cannot do for blocks of W at offsets known only at run time)
-    logits = np.zeros(n_rules * L)
-    xi = np.zeros(n_rules * L)
-    theta = np.zeros(3 * n_rules * L)  # Theta[l, i] at i n_rules + l
-    bias = np.zeros(n_rules * L)  # the merged logits' constant k_l (the lane's target)
+    logits = np.zeros((n_rules, L))
+    xi = np.zeros((n_rules, L))
+    theta = np.zeros((3 * n_rules, L))  # Theta[l, i] at row i n_rules + l
+    bias = np.zeros((n_rules, L))  # the merged logits' constant k_l (the lane's target)
     slopes = np.zeros((n_rules, N_MERGED_INPUTS + 1))  # the same for every run
     table = np.zeros((n_rules, N_MERGED_INPUTS + 1))
     M_hat = mass_matrix(p_hat)  # the controller's model
@@ -856,11 +886,11 @@ def _run_group(
         W[_LAST_VIOLATION * L + n] = -1.0
         for ell in range(n_rules):
             for i in range(3):
-                theta[(i * n_rules + ell) * L + n] = theta0[ell, i]
+                theta[i * n_rules + ell, n] = theta0[ell, i]
         if merged:
             merged_logit_table(centres, in_scale, eta_d[run], table)
             for ell in range(n_rules):
-                bias[ell * L + n] = table[ell, N_MERGED_INPUTS]
+                bias[ell, n] = table[ell, N_MERGED_INPUTS]
             slopes[:, :] = table
     alive = np.ones(L, dtype=np.bool_)
     k_end = np.full(L, n_steps + 1)

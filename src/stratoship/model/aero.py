@@ -231,7 +231,7 @@ def aero_forces(
     K: float,
     K23: float,
     kind: int,
-    coefficients: FloatArray,
+    coefficients: FloatArray | tuple[float, ...],
     table: FloatArray,
 ) -> tuple[float, float, float]:
     """Aerodynamic force and moment ``F_a = [X_a, Y_a, N_a]`` of (6)-(8), body axes.
@@ -278,7 +278,12 @@ def aero_forces(
 
 @njit(cache=True, inline="always")
 def aero_default(
-    u_r: float, v_r: float, rho: float, K: float, K23: float, coefficients: FloatArray
+    u_r: float,
+    v_r: float,
+    rho: float,
+    K: float,
+    K23: float,
+    coefficients: FloatArray | tuple[float, ...],
 ) -> tuple[float, float, float]:
     """:func:`aero_forces` of the default algebraic model (kind 1), inlined where it is used.
 
@@ -290,7 +295,7 @@ def aero_default(
         Air density, kg/m^3.
     K, K23 : float
         Hull volume (m^3) and ``K^(2/3)`` (m^2).
-    coefficients : numpy.ndarray, shape (4,)
+    coefficients : numpy.ndarray of shape (4,), or a tuple of 4 floats
         ``C_X, C_Y1, C_Y2, C_N`` (:class:`DefaultAero`).
 
     Returns
