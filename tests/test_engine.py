@@ -184,8 +184,10 @@ def test_a_run_in_a_lane_group_has_the_bits_of_the_run_alone(
     eta_d = np.array(YANG2019["eta_d"]) + rng.uniform(-200.0, 200.0, (n, 3)) * [1, 1, 0.001]
     nu0 = np.array(YANG2019["nu0"]) + rng.uniform(-1.0, 1.0, (n, 3)) * [1, 1, 0.001]
     nu0[5] = (1e6, 0.0, 0.0)
-    kwargs = {**YANG2019, "aero": aero, "duration": 10.0, "substeps": substeps,
-              "save": Trajectories(every=7), "limits": Limits(tau_max=(500.0, 500.0, 5e4))}  # fmt: skip
+    kwargs = {
+        **YANG2019, "aero": aero, "duration": 10.0, "substeps": substeps,
+        "save": Trajectories(every=7), "limits": Limits(tau_max=(500.0, 500.0, 5e4)),
+    }  # fmt: skip
     batch = run_batch(plant=plants, controller=controller, **{**kwargs, "eta_d": eta_d, "nu0": nu0})
     assert batch.status[5] == Status.DIVERGED
     assert np.all(batch.status[np.arange(n) != 5] == Status.OK)
