@@ -173,12 +173,12 @@ def test_bitwise_determinism_and_batch_independence(controller: Controller) -> N
 def test_a_run_in_a_lane_group_has_the_bits_of_the_run_alone(
     controller: Controller, aero: Any, substeps: int
 ) -> None:
-    """A batch large enough for lane groups (two full, one padded) against each run alone.
+    """A batch of two lane groups and three leftover runs against each run alone.
 
     Every run has its own target and initial velocity; run 5 diverges inside its group
     (a lane that stops while its neighbours go on); the actuator limits are on.
     """
-    n = 2 * LANES + 3
+    n = 2 * LANES + 3  # two groups and three runs alone
     plants = _plants(n)
     rng = np.random.default_rng(3)
     eta_d = np.array(YANG2019["eta_d"]) + rng.uniform(-200.0, 200.0, (n, 3)) * [1, 1, 0.001]

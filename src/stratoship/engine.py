@@ -819,7 +819,6 @@ def _accumulate_lanes(W: FloatArray, L: int, d: int, weight: float, first: bool)
 def _run_group(
     lanes: tuple[int, ...],
     runs: npt.NDArray[np.int64],
-    n_real: int,
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
@@ -829,11 +828,10 @@ def _run_group(
     status: npt.NDArray[np.int8],
     steps: npt.NDArray[np.int64],
 ) -> None:
-    """Simulate the runs ``runs[:n_real]`` of a batch in lockstep, one per lane, in place.
+    """Simulate the runs ``runs`` of a batch in lockstep, one per lane, in place.
 
-    ``runs`` has ``L = len(lanes)`` entries; the lanes past ``n_real`` repeat a run and
-    write nothing. Each run's outputs (its rows of ``traj``, ``met``, ``status``, ``steps``)
-    are those of the run alone.
+    ``runs`` has ``L = len(lanes)`` entries. Each run's outputs (its rows of ``traj``,
+    ``met``, ``status``, ``steps``) are those of the run alone, bit for bit.
     """
     (p_hat, rho, wind, aero_kind, aero_c, aero_table, dist_tab, kind, gains, centres,
      inv_width, in_scale, theta0, dt, n_steps, substeps, tau_max, max_speed, max_yaw_rate,
@@ -979,7 +977,7 @@ def _run_group(
 
         # ---- log
         if k == next_row_k:  # every > 0: the kept samples k = 0, every, 2 every, ...
-            for n in range(n_real):
+            for n in range(L):
                 if alive[n]:
                     _log_lane(W, L, n, traj[runs[n], row_i])
             row_i += 1
@@ -1060,14 +1058,13 @@ def _run_group(
                 alive[n] = False
                 n_alive -= 1
                 k_end[n] = k + 1
-                if n < n_real:
-                    _finish_lane(W, L, n, runs[n], code, k + 1, dt, n_steps, every, traj, met,
-                                 status, steps)  # fmt: skip
+                _finish_lane(W, L, n, runs[n], code, k + 1, dt, n_steps, every, traj, met,
+                             status, steps)  # fmt: skip
                 _idle_lane(W, L, n, n_rules, theta)
             if n_alive == 0:
                 break
 
-    for n in range(n_real):
+    for n in range(L):
         if alive[n]:
             _finish_lane(W, L, n, runs[n], 0, n_steps + 1, dt, n_steps, every, traj, met,
                          status, steps)  # fmt: skip
@@ -1077,7 +1074,6 @@ def _run_group(
 def _batch_kernel(
     lanes: tuple[int, ...],
     groups: npt.NDArray[np.int64],
-    n_real: npt.NDArray[np.int64],
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
@@ -1089,10 +1085,10 @@ def _batch_kernel(
 ) -> None:
     """Simulate every group of runs of a batch, spread over the cores with ``prange``.
 
-    ``groups`` (n_groups, L) holds the runs of each group, ``n_real`` how many are real.
+    ``groups`` (n_groups, L) holds the runs of each group.
     """
     for g in prange(groups.shape[0]):
-        _run_group(lanes, groups[g], n_real[g], x0, eta_d, plant, shared, traj, met, status,
+        _run_group(lanes, groups[g], x0, eta_d, plant, shared, traj, met, status,
                    steps)  # fmt: skip
 
 
@@ -1100,7 +1096,6 @@ def _batch_kernel(
 def _batch_kernel_serial(
     lanes: tuple[int, ...],
     groups: npt.NDArray[np.int64],
-    n_real: npt.NDArray[np.int64],
     x0: FloatArray,
     eta_d: FloatArray,
     plant: FloatArray,
@@ -1112,7 +1107,7 @@ def _batch_kernel_serial(
 ) -> None:
     """:func:`_batch_kernel` on one thread, without the GIL (for threaded task runners)."""
     for g in range(groups.shape[0]):
-        _run_group(lanes, groups[g], n_real[g], x0, eta_d, plant, shared, traj, met, status,
+        _run_group(lanes, groups[g], x0, eta_d, plant, shared, traj, met, status,
                    steps)  # fmt: skip
 
 
@@ -1258,13 +1253,15 @@ def run_batch(
     )  # fmt: skip
     kernel = _batch_kernel if parallel else _batch_kernel_serial
     plants = np.array(plant_arr, dtype=np.float64, order="C", copy=True)  # writable, as _as_rows
-    # groups of LANES runs in lockstep (the last one padded with its last run), or one run
-    # per group for a batch too small to fill two groups; the bits are the same either way
-    lanes = LANES if n_runs >= 2 * LANES else 1
-    n_groups = -(-n_runs // lanes)
-    groups = np.minimum(np.arange(n_groups * lanes).reshape(n_groups, lanes), n_runs - 1)
-    n_real = np.minimum(n_runs - np.arange(n_groups) * lanes, lanes).astype(np.int64)
-    kernel((0,) * lanes, groups.astype(np.int64), n_real, x0, eta_d_a, plants, shared, traj,
-           met, status, steps)  # fmt: skip
+    # the runs in groups of LANES in lockstep, the leftover runs one per group (a padded
+    # group would cost a whole group's time per thread); the bits are the same either way
+    n_full = n_runs // LANES
+    runs = np.arange(n_runs, dtype=np.int64)
+    if n_full > 0:
+        full = runs[: n_full * LANES].reshape(n_full, LANES)
+        kernel((0,) * LANES, full, x0, eta_d_a, plants, shared, traj, met, status, steps)
+    if n_runs > n_full * LANES:
+        rest = runs[n_full * LANES :].reshape(-1, 1)
+        kernel((0,), rest, x0, eta_d_a, plants, shared, traj, met, status, steps)
     t = np.arange(n_rows, dtype=np.float64) * (dt * every) if every > 0 else np.zeros(0)
     return BatchArrays(t=t, trajectories=traj, metrics=met, status=status, steps=steps)
