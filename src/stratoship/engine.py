@@ -377,6 +377,8 @@ def _fls_lanes(
             W[(_IN + 6) * L + n] = W[_X * L + n] * in_scale[6]
             W[(_IN + 7) * L + n] = W[_Y * L + n] * in_scale[7]
             W[(_IN + 8) * L + n] = W[_PSI * L + n] * in_scale[8]
+    for n in range(L):
+        W[_AUX * L + n] = -np.inf  # the largest logit, found as they are computed
     for ell in range(n_rules):
         if merged:  # the sum in registers, four partial sums (a shorter chain of adds)
             b = slopes[ell]
@@ -387,7 +389,10 @@ def _fls_lanes(
                 a3 = W[(_IN + 3) * L + n] * b[3] + W[(_IN + 7) * L + n] * b[7]
                 a0 += W[(_IN + 8) * L + n] * b[8]
                 a1 += W[(_IN + 9) * L + n] * b[9]
-                logits[ell, n] = bias[ell, n] + ((a0 + a1) + (a2 + a3))
+                g = bias[ell, n] + ((a0 + a1) + (a2 + a3))
+                logits[ell, n] = g
+                g_max = W[_AUX * L + n]
+                W[_AUX * L + n] = g if g > g_max else g_max
         else:
             for n in range(L):
                 logits[ell, n] = 0.0
@@ -397,37 +402,38 @@ def _fls_lanes(
                 for n in range(L):
                     d = (W[(_IN + j) * L + n] - c) * w
                     logits[ell, n] -= d * d
+            for n in range(L):
+                g = logits[ell, n]
+                g_max = W[_AUX * L + n]
+                W[_AUX * L + n] = g if g > g_max else g_max
     if L == 1:  # one lane: the same sums, in registers (across arrays, not through memory)
         _softmax_one(W, n_rules, logits, xi, theta)
         return
-    for n in range(L):
-        W[_AUX * L + n] = -np.inf
-    for ell in range(n_rules):
-        for n in range(L):
-            g = logits[ell, n]
-            g_max = W[_AUX * L + n]
-            W[_AUX * L + n] = g if g > g_max else g_max
-    for ell in range(n_rules):
-        for n in range(L):
-            xi[ell, n] = exp_nonpositive(logits[ell, n] - W[_AUX * L + n])
+    # Each loop below does several things per lane, so its body is too big for LLVM to
+    # unroll it over the lanes (which would leave it scalar) and it vectorises instead.
     for n in range(L):
         W[(_AUX + 1) * L + n] = 0.0
     for ell in range(n_rules):
         for n in range(L):
-            W[(_AUX + 1) * L + n] += xi[ell, n]
+            w = exp_nonpositive(logits[ell, n] - W[_AUX * L + n])
+            xi[ell, n] = w
+            W[(_AUX + 1) * L + n] += w
     for n in range(L):
         W[(_AUX + 1) * L + n] = 1.0 / W[(_AUX + 1) * L + n]
-    for ell in range(n_rules):
+        W[_FH * L + n] = 0.0
+        W[(_FH + 1) * L + n] = 0.0
+        W[(_FH + 2) * L + n] = 0.0
+    for ell in range(n_rules):  # normalise, and f_hat = Theta^T xi
         for n in range(L):
-            xi[ell, n] *= W[(_AUX + 1) * L + n]
-    for i in range(3):  # f_hat = Theta^T xi, then a -= f_hat
-        for n in range(L):
-            W[(_FH + i) * L + n] = 0.0
-        for ell in range(n_rules):
-            for n in range(L):
-                W[(_FH + i) * L + n] += theta[i * n_rules + ell, n] * xi[ell, n]
-        for n in range(L):
-            W[(_A + i) * L + n] -= W[(_FH + i) * L + n]
+            x = xi[ell, n] * W[(_AUX + 1) * L + n]
+            xi[ell, n] = x
+            W[_FH * L + n] += theta[ell, n] * x
+            W[(_FH + 1) * L + n] += theta[n_rules + ell, n] * x
+            W[(_FH + 2) * L + n] += theta[2 * n_rules + ell, n] * x
+    for n in range(L):
+        W[_A * L + n] -= W[_FH * L + n]
+        W[(_A + 1) * L + n] -= W[(_FH + 1) * L + n]
+        W[(_A + 2) * L + n] -= W[(_FH + 2) * L + n]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -781,6 +787,11 @@ def _rotate_lanes(W: FloatArray, L: int, dst: int) -> None:
         W[dst * L + n], W[(dst + 1) * L + n] = rotate_taylor(
             W[_C * L + n], W[_S * L + n], W[_DELTA * L + n]
         )
+    n_large = 0
+    for n in range(L):  # a count first (vectorised): the angle is almost never large
+        n_large += not abs(W[_DELTA * L + n]) < ROTATE_TAYLOR_MAX
+    if n_large == 0:
+        return
     for n in range(L):
         delta = W[_DELTA * L + n]
         if not abs(delta) < ROTATE_TAYLOR_MAX:
@@ -927,11 +938,17 @@ def _run_group(
                 for i in range(3):
                     for n in range(L):
                         W[(_ROOT + i) * L + n] = cbrt_normal(abs(W[(_ED + i) * L + n]))
-                for i in range(3):
+                n_odd = 0
+                for i in range(3):  # a count first (vectorised), then the rare fix-ups
                     for n in range(L):
                         y = abs(W[(_ED + i) * L + n])
-                        if not (_TINY <= y <= _HUGE):  # 0 and the subnormals
-                            W[(_ROOT + i) * L + n] = y ** (1.0 / 3.0)
+                        n_odd += not (_TINY <= y <= _HUGE)  # 0 and the subnormals
+                if n_odd > 0:
+                    for i in range(3):
+                        for n in range(L):
+                            y = abs(W[(_ED + i) * L + n])
+                            if not (_TINY <= y <= _HUGE):
+                                W[(_ROOT + i) * L + n] = y ** (1.0 / 3.0)
             else:
                 for i in range(3):
                     for n in range(L):

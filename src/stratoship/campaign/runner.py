@@ -38,7 +38,7 @@ import pandas as pd
 
 from stratoship.campaign.store import FORMAT, CampaignError, CampaignStore, scenario_digest
 from stratoship.control import CONTROLLERS
-from stratoship.engine import CHANNELS, MetricsOnly, Status, Trajectories
+from stratoship.engine import CHANNELS, LANES, MetricsOnly, Status, Trajectories
 from stratoship.scenario import Scenario
 from stratoship.simulate import draw, simulate_draws
 from stratoship.uncertainty import Draws
@@ -365,9 +365,13 @@ def default_chunk_size(runs: int) -> int:
 
     A chunk has a fixed cost (a Parquet part, the derived metrics, a kernel launch) of a few
     milliseconds, so chunks below ~100 runs would show in the cost per run; above 1,000 runs
-    a chunk holds more memory and resumes coarser without running faster.
+    a chunk holds more memory and resumes coarser without running faster. The size is
+    rounded to whole lane groups of the engine (:data:`stratoship.engine.LANES` runs
+    simulated in lockstep), so a chunk leaves no run to simulate alone.
     """
-    return max(1, min(runs, max(100, min(1000, math.ceil(runs / 8)))))
+    size = max(100, min(1000, math.ceil(runs / 8)))
+    size = -(-size // LANES) * LANES
+    return max(1, min(runs, size))
 
 
 def _progress(enabled: bool, total: int, completed: int) -> Any:
