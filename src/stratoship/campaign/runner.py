@@ -361,15 +361,16 @@ def _write_netcdf(ds: xr.Dataset, path: Path) -> None:
 
 
 def default_chunk_size(runs: int) -> int:
-    """Runs per task: about eight chunks of 100 to 1,000 runs (fewer for a small campaign).
+    """Runs per task: about four chunks of 100 to 1,000 runs (fewer for a small campaign).
 
-    A chunk has a fixed cost (a Parquet part, the derived metrics, a kernel launch) of a few
-    milliseconds, so chunks below ~100 runs would show in the cost per run; above 1,000 runs
-    a chunk holds more memory and resumes coarser without running faster. The size is
-    rounded to whole lane groups of the engine (:data:`stratoship.engine.LANES` runs
+    A chunk has a fixed cost (a Parquet part, the derived metrics, a kernel launch), so
+    small chunks show in the cost per run (eight chunks of 128 runs made a 1,000-run
+    campaign cost 1.19 times the 10,000-run one per run, measured); above 1,000 runs a
+    chunk holds more memory and resumes coarser without running faster. The
+    size is rounded to whole lane groups of the engine (:data:`stratoship.engine.LANES` runs
     simulated in lockstep), so a chunk leaves no run to simulate alone.
     """
-    size = max(100, min(1000, math.ceil(runs / 8)))
+    size = max(100, min(1000, math.ceil(runs / 4)))
     size = -(-size // LANES) * LANES
     return max(1, min(runs, size))
 
