@@ -241,6 +241,7 @@ def test_fls_fits_a_smooth_function_better_with_more_rules() -> None:
         (-5, 3, "controller.p"),
         (5.0, 3, "controller.p"),  # not an integer
         (True, 3, "controller.p"),
+        (101, 65, "controller.q must be <= 64"),  # beyond the engine's integer powers
     ],
 )
 def test_ntsmc_rejects_bad_exponents(p: object, q: object, field: str) -> None:

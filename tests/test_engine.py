@@ -65,6 +65,7 @@ def _first_sign_difference(a: FloatArray, b: FloatArray) -> int:
 CASES: list[tuple[str, Controller, dict[str, Any]]] = [
     ("smc", SMC(), {}),
     ("ntsmc", NTSMC(), {}),
+    ("ntsmc-7-5", NTSMC(p=7, q=5), {"duration": 10.0}),  # the libm pow path (q != 3)
     ("fls-ftsmc", FLSFTSMC(), {}),
     # wind, substeps, actuator limits, a boundary layer and the paper-literal inertia
     (

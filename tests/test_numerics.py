@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from stratoship.numerics import exp_nonpositive
+from stratoship.numerics import INT_POWER_MAX, cbrt_normal, exp_nonpositive, int_power
 
 EPS = float(np.finfo(np.float64).eps)
 
@@ -52,3 +52,57 @@ def test_exp_nonpositive_edges() -> None:
     assert abs(got[2] - floor) <= 2.0 * EPS * floor
     np.testing.assert_array_equal(got[3:6], got[2])
     assert math.isnan(got[6])
+
+
+@njit(cache=True)
+def _cbrt_all(x: npt.NDArray[np.float64], out: npt.NDArray[np.float64]) -> None:
+    for i in range(x.shape[0]):
+        out[i] = cbrt_normal(x[i])
+
+
+@njit(cache=True)
+def _int_power_all(
+    y: npt.NDArray[np.float64], n: npt.NDArray[np.int64], out: npt.NDArray[np.float64]
+) -> None:
+    for i in range(y.shape[0]):
+        out[i] = int_power(y[i], n[i])
+
+
+def test_cbrt_normal_is_within_one_ulp_of_numpy_over_the_normal_range() -> None:
+    """Log-uniform over every binade, dense in [1, 8), the extremes and exact cubes."""
+    rng = np.random.default_rng(5)
+    tiny = float(np.finfo(np.float64).tiny)
+    huge = float(np.finfo(np.float64).max)
+    x = np.concatenate(
+        [
+            10.0 ** rng.uniform(-307.6, 308.2, 400_000),
+            rng.uniform(1.0, 8.0, 100_000),
+            [tiny, 2.0 * tiny, huge, np.nextafter(huge, 0.0), 1.0, 8.0, 27.0, 1e300, 1e-300],
+        ]
+    )
+    got = np.empty_like(x)
+    _cbrt_all(x, got)
+    ref = np.cbrt(x)
+    rel = np.abs(got - ref) / ref
+    assert rel.max() <= 1.01 * EPS  # measured: 1.0002 eps at most
+    assert np.mean(got == ref) > 0.85  # most are the correctly rounded root itself
+    assert got[-5:-2].tolist() == [1.0, 2.0, 3.0]  # exact cubes stay exact
+
+
+def test_int_power_matches_repeated_multiplication_and_its_edges() -> None:
+    rng = np.random.default_rng(6)
+    y = np.concatenate([rng.uniform(-3.0, 3.0, 20_000), [0.0, -0.0, 1.0, -1.0, 2.0]])
+    n = np.concatenate([rng.integers(0, INT_POWER_MAX + 1, 20_000), [0, 3, 127, 64, 10]])
+    got = np.empty_like(y)
+    _int_power_all(y, n.astype(np.int64), got)
+    ref = np.array([float(np.float64(a) ** int(k)) for a, k in zip(y, n, strict=True)])
+    finite = np.isfinite(ref) & (np.abs(ref) > 1e-300)
+    # square and multiply: a squaring doubles the relative error, so y^n carries up to about
+    # n eps (a few eps for the NTSM's y^5 and y^1; libm's pow is within 1 ulp)
+    err = np.abs(got[finite] - ref[finite]) / np.abs(ref[finite])
+    assert np.all(err <= (n[finite] + 2) * EPS)
+    small = finite & (n <= 7)
+    assert np.all(np.abs(got[small] - ref[small]) <= 4 * EPS * np.abs(ref[small]))
+    assert np.array_equal(np.isinf(got), np.isinf(ref))
+    assert got[-5:].tolist() == [1.0, -0.0, 1.0, 1.0, 1024.0]  # 0^0 = 1, (-0)^3 = -0, exact
+    assert math.copysign(1.0, got[-4]) == -1.0

@@ -1,8 +1,10 @@
 """The compiled closed loop: RK4 plant, sampled-and-held controller, one run or a batch.
 
 One kernel runs everything. :func:`run_batch` simulates N runs (one airship each: its own
-parameters, initial state and target) with ``numba.prange``; a single run is a batch of
-one. Per run and per controller sample ``t_k = k dt``, k = 0..n:
+parameters, initial state and target), 16 at a time in lockstep (:data:`LANES`, see the
+kernel section below), the groups spread over the cores with ``numba.prange``; a single
+run is the same kernel compiled for one lane. Per run and per controller sample
+``t_k = k dt``, k = 0..n:
 
 1. the controller reads the exact state (eta, nu), computes its sliding variable s, its
    acceleration command a and the body force tau (mapped through its nominal model), and
@@ -15,12 +17,11 @@ A run whose state becomes non-finite, or exceeds the divergence limits, stops wi
 and leaves NaN in the rest of its rows; the other runs are unaffected.
 
 Speed: tau_d(t) is the same for every run, so it is tabulated once per batch at the RK4
-stage times; the per-run loop is compiled with floating-point contraction (fused
-multiply-add) allowed, which changes results by rounding only (one rounding fewer per
-``a * b + c``) and never reorders sums. NaN and infinity keep their IEEE meaning. The
-heading's cos/sin are computed once per run and then carried from step to step by the RK4's
-own small-angle rotation (renormalised), so the loop calls no cos/sin; docs/model.md has the
-rest of the speed notes (the fuzzy basis, the branch-free sign).
+stage times. Nothing is contracted into fused multiply-adds or reordered (a run's bits do
+not depend on its lane count), and NaN and infinity keep their IEEE meaning. The heading's
+cos/sin are computed once per run and then carried from step to step by the RK4's own
+small-angle rotation (renormalised), so the loop calls no cos/sin; docs/model.md has the
+rest of the speed notes (the lanes, the fuzzy basis, the branch-free sign).
 """
 
 from __future__ import annotations
@@ -66,6 +67,7 @@ from stratoship.params import PARAM_NAMES, AirshipParams
 
 __all__ = [
     "CHANNELS",
+    "LANES",
     "METRIC_NAMES",
     "BatchArrays",
     "Limits",
@@ -281,7 +283,7 @@ def _disturbance_table(
 BatchInputs = tuple[Any, ...]
 
 
-## The kernel runs the runs of a group in lockstep, L at a time ("lanes"): every variable of
+# The kernel runs the runs of a group in lockstep, L at a time ("lanes"): every variable of
 # the closed loop is a block of L consecutive floats in one flat work array ``W``, variable
 # ``v`` of lane ``n`` at ``W[v * L + n]``, and every phase of a step is a loop over the lanes.
 # The loops walk contiguous memory with no branches on the data, so LLVM compiles them to
@@ -289,8 +291,11 @@ BatchInputs = tuple[Any, ...]
 # of the ``lanes`` tuple the kernel is called with): one run (L = 1) and a batch (L = LANES)
 # are two compilations of the same code. Nothing is contracted or reordered, so a run's
 # result does not depend on its lane count, its lane or its neighbours, bit for bit.
+# docs/model.md says what keeps a loop vectorisable (no calls, no one-statement bodies, no
+# arrays LLVM cannot tell apart from W).
 
-#: Runs per group in a batch (the SIMD width times the unrolling LLVM picks, measured).
+#: Runs simulated in lockstep by one thread (measured: 16 lanes vectorise, 32 and 64 gain
+#: 3-10 % per run-step but leave more runs alone at campaign sizes; docs/campaigns.md).
 LANES: Final = 16
 
 # The fixed-size variables of a lane, offsets in blocks of L.
