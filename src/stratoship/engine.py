@@ -907,7 +907,6 @@ def _run_group(
                 bias[ell, n] = table[ell, N_MERGED_INPUTS]
             slopes[:, :] = table
     alive = np.ones(L, dtype=np.bool_)
-    k_end = np.full(L, n_steps + 1)
     n_alive = L
     row_i = 0
     next_row_k = 0 if every > 0 else -1  # a counter, not k % every (an integer division)
@@ -1079,7 +1078,6 @@ def _run_group(
                     continue
                 alive[n] = False
                 n_alive -= 1
-                k_end[n] = k + 1
                 _finish_lane(W, L, n, runs[n], code, k + 1, dt, n_steps, every, traj, met,
                              status, steps)  # fmt: skip
                 _idle_lane(W, L, n, n_rules, theta)
