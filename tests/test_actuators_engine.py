@@ -26,6 +26,7 @@ from stratoship.actuators import (
     haps20_layout,
     haps20_params,
 )
+from stratoship.actuators.allocation import mean_angles
 from stratoship.actuators.dynamics import lag_rate_step
 from stratoship.actuators.power import DAY_S, J_PER_KWH
 from stratoship.control import SMC
@@ -183,14 +184,30 @@ def test_saturation_is_reported_when_the_demand_exceeds_the_layout(step_run: Bat
     assert _act_metrics(out)["saturated_fraction"] == 1.0
     res_u = _series(out, "alloc_res_u")
     dem_u = _series(out, "tau_cmd_u")
-    np.testing.assert_allclose(res_u, dem_u - 2000.0, rtol=1e-9, atol=1e-3)  # 2 kN in all
+    # the rate-aware allocation: 2 kN in all, along the angles the propellers hold over
+    # each sample while they swivel from sideways to straight ahead
+    a = _series(out, "angle_left")
+    n = a.shape[0]
+    held = mean_angles(a, np.zeros(n), 0.01, np.full(n, 0.5), np.full(n, 0.168))
+    np.testing.assert_allclose(res_u, dem_u - 2000.0 * np.cos(held), rtol=1e-9, atol=1e-3)
+    assert np.cos(held[0]) < 0.01
+    assert np.cos(held[-1]) > 0.999
     assert np.all(res_u > 0.0)
     m = _act_metrics(out)
     peak = max(np.max(_series(out, "thrust_left")), np.max(_series(out, "thrust_right")))
     assert m["peak_thrust_fraction"] == pytest.approx(float(peak) / 1000.0, rel=1e-15)
-    # and a demand within the layout is not saturated
+    # and a demand within the layout is saturated only while the propellers first swivel
+    # from their centres (the left one through 1.9 rad at 0.168 rad/s: 11.5 s, and the
+    # others to follow the turning demand: 15.9 s), then met
     ok = run_batch(plant=[HAPS], controller=GENTLE, actuators=haps20_layout(), **HAPS_RUN)
-    assert _act_metrics(ok)["saturated_fraction"] == 0.0
+    sat = _series(ok, "saturated")
+    assert 0.0 < _act_metrics(ok)["saturated_fraction"] < 0.75
+    late = ok.t >= 17.0
+    assert np.all(sat[late] == 0.0)
+    assert np.all(sat[ok.t < 1.0] == 1.0)
+    for ax in ("u", "v", "r"):
+        dem = _series(ok, f"tau_cmd_{ax}")[late]
+        assert np.max(np.abs(_series(ok, f"alloc_res_{ax}")[late])) < 1e-9 * np.max(np.abs(dem))
 
 
 def test_energy_is_the_integral_of_the_logged_power(step_run: BatchArrays) -> None:
@@ -212,9 +229,11 @@ def test_energy_is_the_integral_of_the_logged_power(step_run: BatchArrays) -> No
 # ----------------------------------------------------------------------------- reference
 
 
+#: (haps20 is saturated while its propellers first swivel, for about 16 s: there the
+#: allocation's solves run at condition numbers near gamma, hence 1e-8)
 REF_CASES: list[tuple[str, ActuatorLayout, dict[str, Any], float]] = [
-    ("haps20", haps20_layout(), {}, 1e-9),
-    ("haps20-wind-substeps", haps20_layout(), {"wind": (3.0, -2.0), "substeps": 2}, 1e-9),
+    ("haps20", haps20_layout(), {}, 1e-8),
+    ("haps20-wind-substeps", haps20_layout(), {"wind": (3.0, -2.0), "substeps": 2}, 1e-8),
     ("fixed-and-fin", ActuatorLayout(
         (FixedPropeller("port", 0.0, -25.0, T_max=800.0, time_constant=1.0, rate_limit=200.0,
                         diameter=6.0, efficiency=0.75),

@@ -27,7 +27,12 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from stratoship.actuators.allocation import AllocationPack, allocate, allocation_pack
+from stratoship.actuators.allocation import (
+    AllocationPack,
+    allocate_rate_aware,
+    allocation_pack,
+    angle_pack,
+)
 from stratoship.actuators.dynamics import DynamicsPack, actuator_derivative, dynamics_pack
 from stratoship.actuators.layout import ActuatorLayout
 from stratoship.actuators.power import DAY_S, J_PER_KWH, propeller_power
@@ -747,6 +752,9 @@ class ActuatorPlant:
         self.layout = layout
         self.rho = float(rho)
         self.pack: AllocationPack = allocation_pack(layout)
+        self.apack: AllocationPack = angle_pack(self.pack)
+        self.x = np.array([q.x for q in layout.propellers], dtype=np.float64)
+        self.y = np.array([q.y for q in layout.propellers], dtype=np.float64)
         n_p = layout.n_propellers
         self.dyn: DynamicsPack = (
             dynamics_pack(layout) if n_p else DynamicsPack(*([np.zeros(0)] * 8))
@@ -771,10 +779,12 @@ class ActuatorPlant:
         """Allocate ``demand`` at sample ``k`` (air-relative velocity ``nu_r``); update the
         power and the metrics; return the force the actuators deliver now."""
         Q = 0.5 * self.rho * float(np.hypot(nu_r[0], nu_r[1])) ** 2
-        alloc = allocate(self.pack, demand, Q=Q, alpha_prev=self.angle)
         dyn = self.dyn
+        alloc, self.angle_cmd = allocate_rate_aware(
+            self.pack, self.apack, demand, Q=Q, angle=self.angle, dt=dt, dyn=dyn,
+            x=self.x, y=self.y,
+        )  # fmt: skip
         self.thrust_cmd = np.clip(alloc.thrust, dyn.T_min, dyn.T_max)
-        self.angle_cmd = np.clip(alloc.angle, dyn.alpha_min, dyn.alpha_max)
         self.delta = alloc.delta.copy()
         self.fin_force = Q * self.fin_gain * self.delta
         self.demand = np.asarray(demand, dtype=np.float64).copy()

@@ -45,6 +45,28 @@ the one (lobe) that holds the propeller's pseudo-inverse force. A sector wider t
 used as the half-disk centred on its range (convex; the rest of the range is not used).
 So every command respects ``T_min <= T <= T_max``, ``|f| <= T_max`` and the angle limits.
 
+**Rate-aware allocation** (what the engine does at each sample, :func:`allocate_rate_aware`).
+A propeller swivels at a finite rate (0.17 rad/s for ``haps20``), so the angles of a
+static allocation may be seconds away; thrust commanded along an angle the propeller does
+not have yet is delivered along the one it has, and can push the wrong way. So each sample
+allocates twice (the rate-constrained, "sequential" scheme of Johansen & Fossen 2013,
+sec. 2.3, with the angle's dynamics as the constraint):
+
+1. **Where the angles should go.** The static allocation above gives every vectored
+   propeller the angle it should have; that is the swivel's command (a full-swivel
+   propeller turns the short way round: its angle state is continuous, not wrapped).
+2. **What the thrusts can do now.** Each propeller's angle over the coming sample is
+   predicted from its servo (the exact lag-and-slew step of
+   :func:`stratoship.actuators.dynamics.lag_rate_step`, averaged over the sample:
+   :func:`mean_angles`), and the thrusts are allocated with every propeller held at that
+   angle (:func:`angle_pack`, :func:`set_angles`: a fixed propeller each, a box
+   ``T_min <= T <= T_max``). The thrust commands, the fins, the residual and the saturation
+   flag are this second allocation's.
+
+When the angles already are where step 1 puts them, step 2 is step 1's problem again and
+gives its thrusts; while a propeller swivels, the others make up what it cannot, and the
+residual says what nobody can.
+
 Two implementations of the same algorithm: :func:`allocate` (plain NumPy, the reference)
 and :func:`stratoship.actuators.kernels.allocate_lane` (numba, scalar loops on
 preallocated arrays, for the engine's lanes); :func:`allocation_pack` and
@@ -60,6 +82,7 @@ from typing import Final, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from stratoship.actuators.dynamics import DynamicsPack, lag_rate_step_scalar
 from stratoship.actuators.layout import ActuatorLayout, Fin, FixedPropeller, VectoredPropeller
 
 __all__ = [
@@ -71,10 +94,16 @@ __all__ = [
     "AllocationPack",
     "AllocationWorkspace",
     "allocate",
+    "allocate_rate_aware",
     "allocation_pack",
     "allocation_workspace",
+    "angle_pack",
     "effectiveness",
+    "mean_angles",
     "polygon_constraints",
+    "set_angles",
+    "swivel_commands",
+    "wrapped_angles",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -344,6 +373,192 @@ def allocation_pack(layout: ActuatorLayout) -> AllocationPack:
         tau_scale=np.array([T_ref, T_ref, T_ref * L_ref]),
         gamma=GAMMA,
     )
+
+
+def angle_pack(pack: AllocationPack) -> AllocationPack:
+    """The layout with every vectored propeller held at an angle (step 2 of the module doc).
+
+    A vectored propeller becomes a fixed one: one variable, its thrust ``T``, in the box
+    ``T_min <= T <= T_max``, along an angle :func:`set_angles` writes before each call
+    (initially the centre of its range). Fixed propellers and fins are as in ``pack``.
+
+    Parameters
+    ----------
+    pack : AllocationPack
+        From :func:`allocation_pack`.
+
+    Returns
+    -------
+    AllocationPack
+        Its own arrays (``B`` and ``act_centre`` are rewritten by :func:`set_angles`).
+    """
+    n_act = pack.act_kind.shape[0]
+    cols: list[list[float]] = []
+    cap_const: list[float] = []
+    cap_per_Q: list[float] = []
+    weight: list[float] = []
+    owner: list[int] = []
+    kind = np.zeros(n_act, dtype=np.int64)
+    first = np.zeros(n_act, dtype=np.int64)
+    cons: list[tuple[int, int, float, float, float, int, int]] = []
+    centre = pack.act_centre.copy()
+    amin = pack.act_min.copy()
+    amax = pack.act_max.copy()
+    rev = pack.act_rev.copy()
+    for i in range(n_act):
+        j0 = int(pack.act_var[i])
+        j = len(cols)
+        first[i] = j
+        owner.append(i)
+        if pack.act_kind[i] == KIND_VECTORED:
+            kind[i] = KIND_FIXED
+            x, y = float(pack.B[2, j0 + 1]), float(-pack.B[2, j0])  # columns [1,0,-y], [0,1,x]
+            c, s = math.cos(centre[i]), math.sin(centre[i])
+            cols.append([c, s, x * s - y * c])
+            cap_const.append(float(pack.T_max[i]))
+            cap_per_Q.append(0.0)
+            weight.append(float(pack.weight[j0]))
+            amin[i] = amax[i] = centre[i]
+            rev[i] = int(pack.T_min[i] < 0.0)
+            cons.append((j, j, 1.0, 0.0, 1.0, LOBE_ALWAYS, i))
+            cons.append((j, j, -1.0, 0.0, -float(pack.T_min[i] / pack.T_max[i]), LOBE_ALWAYS, i))
+        else:
+            kind[i] = pack.act_kind[i]
+            cols.append([float(v) for v in pack.B[:, j0]])
+            cap_const.append(float(pack.cap_const[j0]))
+            cap_per_Q.append(float(pack.cap_per_Q[j0]))
+            weight.append(float(pack.weight[j0]))
+            for k in np.flatnonzero(pack.con_owner == i):
+                cons.append((j, j, float(pack.con_g1[k]), float(pack.con_g2[k]),
+                             float(pack.con_h[k]), LOBE_ALWAYS, i))  # fmt: skip
+    con = list(zip(*cons, strict=True)) if cons else [()] * 7
+    return AllocationPack(
+        B=np.array(cols, dtype=np.float64).reshape(len(cols), 3).T.copy(),
+        cap_const=np.array(cap_const, dtype=np.float64),
+        cap_per_Q=np.array(cap_per_Q, dtype=np.float64),
+        weight=np.array(weight, dtype=np.float64),
+        var_owner=np.array(owner, dtype=np.int64),
+        act_kind=kind,
+        act_var=first,
+        act_centre=centre,
+        act_half=np.zeros(n_act),
+        act_min=amin,
+        act_max=amax,
+        act_full=np.zeros(n_act, dtype=np.int64),
+        act_rev=rev,
+        T_min=pack.T_min.copy(),
+        T_max=pack.T_max.copy(),
+        fin_gain=pack.fin_gain.copy(),
+        con_j1=np.array(con[0], dtype=np.int64),
+        con_j2=np.array(con[1], dtype=np.int64),
+        con_g1=np.array(con[2], dtype=np.float64),
+        con_g2=np.array(con[3], dtype=np.float64),
+        con_h=np.array(con[4], dtype=np.float64),
+        con_lobe=np.array(con[5], dtype=np.int64),
+        con_owner=np.array(con[6], dtype=np.int64),
+        tau_scale=pack.tau_scale.copy(),
+        gamma=pack.gamma,
+    )
+
+
+def set_angles(apack: AllocationPack, x: FloatArray, y: FloatArray, angles: npt.ArrayLike) -> None:
+    """Hold the propellers of an :func:`angle_pack` at ``angles`` (in place).
+
+    Parameters
+    ----------
+    apack : AllocationPack
+        From :func:`angle_pack` (its ``B`` and ``act_centre`` are written).
+    x, y : numpy.ndarray, shape (n_propellers,)
+        The propellers' positions, m (body axes).
+    angles : array_like, shape (n_propellers,)
+        Their angles, rad.
+    """
+    a = np.asarray(angles, dtype=np.float64)
+    for i in range(a.shape[0]):
+        j = apack.act_var[i]
+        c, s = math.cos(a[i]), math.sin(a[i])
+        apack.B[0, j] = c
+        apack.B[1, j] = s
+        apack.B[2, j] = x[i] * s - y[i] * c
+        apack.act_centre[i] = a[i]
+
+
+def mean_angles(
+    angle: npt.ArrayLike, command: npt.ArrayLike, dt: float, tau: npt.ArrayLike,
+    slew: npt.ArrayLike,
+) -> FloatArray:  # fmt: skip
+    """The propellers' predicted mean angles over a sample (step 2 of the module doc).
+
+    ``(alpha + alpha(dt)) / 2`` with ``alpha(dt)`` the exact lag-and-slew step
+    (:func:`stratoship.actuators.dynamics.lag_rate_step_scalar`) from ``angle`` towards
+    ``command``.
+
+    Parameters
+    ----------
+    angle, command : array_like, shape (n_propellers,)
+        Present angles and the swivels' commands, rad.
+    dt : float
+        The sample, s.
+    tau, slew : array_like, shape (n_propellers,)
+        Swivel time constants (s) and slew-rate limits (rad/s; 0: the angle is fixed).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_propellers,)
+        rad.
+    """
+    a = np.asarray(angle, dtype=np.float64)
+    cmd = np.asarray(command, dtype=np.float64)
+    tau_v = np.asarray(tau, dtype=np.float64)
+    slew_v = np.asarray(slew, dtype=np.float64)
+    out = np.empty_like(a)
+    for i in range(a.shape[0]):
+        nxt = lag_rate_step_scalar.py_func(a[i], cmd[i], dt, tau_v[i], slew_v[i])
+        out[i] = 0.5 * (a[i] + nxt)
+    return out
+
+
+def swivel_commands(pack: AllocationPack, angle: npt.ArrayLike, target: npt.ArrayLike,
+                    alpha_min: npt.ArrayLike, alpha_max: npt.ArrayLike) -> FloatArray:  # fmt: skip
+    """The swivels' commands: the static allocation's angles, reached the short way round.
+
+    A full-swivel propeller's angle state is continuous: its command is the angle equal to
+    ``target`` modulo 2 pi nearest the present one. Others are clipped to their limits.
+
+    Parameters
+    ----------
+    pack : AllocationPack
+    angle, target : array_like, shape (n_propellers,)
+        Present angles and the static allocation's, rad.
+    alpha_min, alpha_max : array_like, shape (n_propellers,)
+        Angle limits, rad (infinite for a full swivel).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_propellers,)
+        rad.
+    """
+    a = np.asarray(angle, dtype=np.float64)
+    tgt = np.asarray(target, dtype=np.float64)
+    lo = np.asarray(alpha_min, dtype=np.float64)
+    hi = np.asarray(alpha_max, dtype=np.float64)
+    out = np.empty_like(a)
+    for i in range(a.shape[0]):
+        if pack.act_full[i] == 1:
+            d = tgt[i] - a[i]
+            out[i] = a[i] + (d - 2.0 * math.pi * np.round(d / (2.0 * math.pi)))
+        else:
+            out[i] = min(max(tgt[i], lo[i]), hi[i])
+    return out
+
+
+def wrapped_angles(pack: AllocationPack, angle: npt.ArrayLike) -> FloatArray:
+    """Present angles as the static allocation reads them: a full swivel's in [-pi, pi]."""
+    a = np.asarray(angle, dtype=np.float64).copy()
+    for i in range(a.shape[0]):
+        if pack.act_full[i] == 1:
+            a[i] = a[i] - 2.0 * math.pi * np.round(a[i] / (2.0 * math.pi))
+    return a
 
 
 def allocation_workspace(pack: AllocationPack) -> AllocationWorkspace:
@@ -697,3 +912,52 @@ def allocate(
         saturated=status != EXACT,
         status=status,
     )
+
+
+def allocate_rate_aware(
+    pack: AllocationPack,
+    apack: AllocationPack,
+    tau: npt.ArrayLike,
+    *,
+    Q: float,
+    angle: npt.ArrayLike,
+    dt: float,
+    dyn: DynamicsPack,
+    x: FloatArray,
+    y: FloatArray,
+) -> tuple[Allocation, FloatArray]:
+    """The engine's allocation at one sample (NumPy reference; "Rate-aware" in the module
+    docstring).
+
+    Parameters
+    ----------
+    pack : AllocationPack
+        From :func:`allocation_pack`.
+    apack : AllocationPack
+        From :func:`angle_pack` (written: the angles of step 2).
+    tau : array_like, shape (3,)
+        Demanded ``[X, Y, N]``, N, N, N m.
+    Q : float
+        Dynamic pressure at the fins, Pa.
+    angle : array_like, shape (n_propellers,)
+        The propellers' present angles (states), rad.
+    dt : float
+        The sample, s.
+    dyn : DynamicsPack
+        The propellers' dynamics (:func:`stratoship.actuators.dynamics.dynamics_pack`).
+    x, y : numpy.ndarray, shape (n_propellers,)
+        The propellers' positions, m.
+
+    Returns
+    -------
+    allocation : Allocation
+        Step 2's: the thrust and fin commands, the delivered force, residual, saturation.
+    angle_cmd : numpy.ndarray, shape (n_propellers,)
+        The swivels' commands (step 1), rad.
+    """
+    a = np.asarray(angle, dtype=np.float64)
+    static = allocate(pack, tau, Q=Q, alpha_prev=wrapped_angles(pack, a))
+    cmd = swivel_commands(pack, a, static.angle, dyn.alpha_min, dyn.alpha_max)
+    held = mean_angles(a, cmd, dt, dyn.tau_alpha, dyn.slew)
+    set_angles(apack, x, y, held)
+    return allocate(apack, tau, Q=Q, alpha_prev=held), cmd

@@ -61,7 +61,8 @@ class DynamicsPack(NamedTuple):
     slew : numpy.ndarray
         Slew-rate limits, rad/s (0 for a fixed propeller).
     alpha_min, alpha_max : numpy.ndarray
-        Angle limits, rad (a fixed propeller: its angle, twice).
+        Angle limits, rad (a fixed propeller: its angle, twice; a full swivel: -inf, inf,
+        its angle being continuous).
     """
 
     tau_T: FloatArray
@@ -88,7 +89,9 @@ def dynamics_pack(layout: ActuatorLayout) -> DynamicsPack:
     cols: list[list[float]] = []
     for p in layout.propellers:
         if isinstance(p, VectoredPropeller):
-            ang = [p.angle_time_constant, p.slew_rate, p.angle_min, p.angle_max]
+            # a full swivel's angle is continuous (it turns the short way round)
+            lo, hi = (-math.inf, math.inf) if p.full_swivel else (p.angle_min, p.angle_max)
+            ang = [p.angle_time_constant, p.slew_rate, lo, hi]
         else:
             ang = [1.0, 0.0, p.angle, p.angle]
         cols.append([p.time_constant, p.rate_limit, p.T_min, p.T_max, *ang])

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from stratoship.actuators.dynamics import lag_rate_step_scalar
 from stratoship.actuators.kernels import allocate_lane
 from stratoship.actuators.power import DAY_S, J_PER_KWH, ideal_power_scalar
 from stratoship.engine.config import ACTUATOR_CHANNELS, Actuation, ActuatorScratch
@@ -78,6 +79,7 @@ AX_PEAK_POWER = 11  # W
 N_AX = 12
 #: Columns of the log before the per-actuator ones (:data:`ACTUATOR_CHANNELS`).
 N_LOG = len(ACTUATOR_CHANNELS)
+TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True, inline="always")
@@ -153,13 +155,16 @@ def act_sample_lanes(
     """The actuators at sample ``k``, after the law's force and the wind at the sample.
 
     For every lane: the demand ``tau`` is kept (``AX_DEM``) and allocated at the dynamic
-    pressure of the sample's airspeed; the commands are held over the step; ``tau`` becomes
+    pressure of the sample's airspeed, rate-aware (:mod:`stratoship.actuators.allocation`:
+    the static allocation commands the swivels, and the thrusts and fins are allocated at
+    the angles predicted over the sample); the commands are held over the step; ``tau`` becomes
     the force the actuators deliver from their states; the total shaft power at the hubs'
     advance speeds (:mod:`stratoship.actuators.power`) and the online metrics (samples
     saturated, peak thrust fraction, energy by the trapezoidal rule, peak power) are
     updated.
     """
     pack = act.pack
+    apack = scratch.apack
     dyn = act.dyn
     prop = act.prop
     fin = act.fin
@@ -176,13 +181,37 @@ def act_sample_lanes(
         d_n = W[(TAU + 2) * L + n]
         airspeed = W[AIRSPEED * L + n]
         Q = 0.5 * rho * airspeed * airspeed
+        # 1. the static allocation: where the angles should go (a full swivel's angle is
+        # continuous; the allocation reads it in [-pi, pi] and it turns the short way)
         for i in range(n_prop):
-            alpha_prev[i] = AS[AS_A, i, n]
-        status = allocate_lane(pack, scratch.ws, Q, d_x, d_y, d_n, alpha_prev, scratch.f,
+            a = AS[AS_A, i, n]
+            if pack.act_full[i] == 1:
+                a = a - TWO_PI * np.round(a / TWO_PI)
+            alpha_prev[i] = a
+        allocate_lane(pack, scratch.ws, Q, d_x, d_y, d_n, alpha_prev, scratch.f,
+                      out_thrust, out_angle, out_delta, out_tau)  # fmt: skip
+        # 2. the thrusts at the angles the propellers will have over the sample
+        for i in range(n_prop):
+            a = AS[AS_A, i, n]
+            if pack.act_full[i] == 1:
+                d = out_angle[i] - a
+                cmd = a + (d - TWO_PI * np.round(d / TWO_PI))
+            else:
+                cmd = _clip(out_angle[i], dyn.alpha_min[i], dyn.alpha_max[i])
+            AS[AS_AC, i, n] = cmd
+            held = 0.5 * (a + lag_rate_step_scalar(a, cmd, dt, dyn.tau_alpha[i], dyn.slew[i]))
+            alpha_prev[i] = held
+            j = apack.act_var[i]
+            c_a = math.cos(held)
+            s_a = math.sin(held)
+            apack.B[0, j] = c_a
+            apack.B[1, j] = s_a
+            apack.B[2, j] = prop[0, i] * s_a - prop[1, i] * c_a
+            apack.act_centre[i] = held
+        status = allocate_lane(apack, scratch.aws, Q, d_x, d_y, d_n, alpha_prev, scratch.af,
                                out_thrust, out_angle, out_delta, out_tau)  # fmt: skip
         for i in range(n_prop):
             AS[AS_TC, i, n] = _clip(out_thrust[i], dyn.T_min[i], dyn.T_max[i])
-            AS[AS_AC, i, n] = _clip(out_angle[i], dyn.alpha_min[i], dyn.alpha_max[i])
         for j in range(n_fin):
             AF[AF_DELTA, j, n] = out_delta[j]
             AF[AF_FORCE, j, n] = Q * fin[1, j] * out_delta[j]

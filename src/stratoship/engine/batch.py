@@ -30,6 +30,7 @@ from stratoship.actuators.allocation import (
     AllocationPack,
     allocation_pack,
     allocation_workspace,
+    angle_pack,
 )
 from stratoship.actuators.dynamics import DynamicsPack, dynamics_pack
 from stratoship.actuators.layout import ActuatorLayout
@@ -203,13 +204,16 @@ def _actuation(layout: ActuatorLayout | None) -> Actuation:
     return Actuation(True, pack, dyn, np.ascontiguousarray(prop), np.ascontiguousarray(fin))
 
 
-def _scratch(act: Actuation) -> ActuatorScratch:
-    """One thread's allocation workspace and output arrays."""
+def _scratch(act: Actuation, apack: AllocationPack) -> ActuatorScratch:
+    """One thread's allocation workspace and output arrays (``apack``: the layout's
+    :func:`~stratoship.actuators.allocation.angle_pack`, copied where the calls write)."""
     n = act.pack.B.shape[1]
     n_prop = act.prop.shape[1]
+    own = apack._replace(B=apack.B.copy(), act_centre=apack.act_centre.copy())
     return ActuatorScratch(
         allocation_workspace(act.pack), np.zeros(n), np.zeros(n_prop), np.zeros(n_prop),
-        np.zeros(act.fin.shape[1]), np.zeros(3), np.zeros(n_prop),
+        np.zeros(act.fin.shape[1]), np.zeros(3), np.zeros(n_prop), own,
+        allocation_workspace(own), np.zeros(own.B.shape[1]),
     )  # fmt: skip
 
 
@@ -303,6 +307,7 @@ class Batch:
         n_rows = grid.n_steps // every + 1 if every > 0 else 0
         self.actuators = actuators
         self.act = _actuation(actuators)
+        self.apack = angle_pack(self.act.pack) if self.act.on else self.act.pack
         self.channels = CHANNELS
         if actuators is not None:
             names = tuple(p.name for p in actuators.propellers)
@@ -383,7 +388,8 @@ class Batch:
                     self.V, self.T,
                     part.W[a:b], tuple(s[a:b] for s in part.S), part.G[a:b], self.slots,
                     self.traj, self.met, self.status, self.steps, self.act,
-                    _scratch(self.act), part.AS[a:b], part.AF[a:b], part.AX[a:b], self.act_met,
+                    _scratch(self.act, self.apack), part.AS[a:b], part.AF[a:b], part.AX[a:b],
+                    self.act_met,
                 )
                 for a, b in self._slices(part)
             ]  # fmt: skip

@@ -311,9 +311,13 @@ Actuation = namedtuple("Actuation", ["on", "pack", "dyn", "prop", "fin"])
 #: One thread's scratch for the compiled allocation: the workspace
 #: (:class:`stratoship.actuators.AllocationWorkspace`) and the output arrays of
 #: :func:`stratoship.actuators.kernels.allocate_lane` (``f``, ``thrust``, ``angle``,
-#: ``delta``, ``tau``) and its ``alpha_prev``.
+#: ``delta``, ``tau``) and its ``alpha_prev``; for the rate-aware second allocation
+#: (:mod:`stratoship.actuators.allocation`), the thread's own angle pack ``apack``
+#: (:func:`stratoship.actuators.allocation.angle_pack`, rewritten at every call), its
+#: workspace ``aws`` and forces ``af``.
 ActuatorScratch = namedtuple(
-    "ActuatorScratch", ["ws", "f", "thrust", "angle", "delta", "tau", "alpha_prev"]
+    "ActuatorScratch",
+    ["ws", "f", "thrust", "angle", "delta", "tau", "alpha_prev", "apack", "aws", "af"],
 )
 #: The time grid, the divergence limits, the tolerances and the save policy.
 Grid = namedtuple(
