@@ -185,6 +185,7 @@ def advance_group(
     AF = AF_keep.copy()
     AX = AX_keep.copy()
     act_col = len(CHANNELS)  # where the actuator channels start in a row of the log
+    p2 = np.empty(10)  # one lane's P-square markers at a time (not W: see p_square_update)
 
     if k0 == 0:
         ref0 = np.empty(3)  # a run's reference at t = 0, what its law's init sees
@@ -232,7 +233,7 @@ def advance_group(
                          wind_tab, w_row, wind_on, field_on, phase, turb_rate, aero_kind,
                          aero_c, aero_table, K1)  # fmt: skip
         # ---- online metrics
-        metrics_lanes(W, L, k, t, n_steps, dt, tol, STATION_RADII, station)
+        metrics_lanes(W, L, k, t, n_steps, dt, tol, STATION_RADII, station, p2)
         # ---- log
         if k == G[L + _G_NEXT_ROW]:  # every > 0: the kept samples k = 0, every, 2 every, ...
             row_i = G[L + _G_ROW]

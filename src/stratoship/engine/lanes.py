@@ -311,11 +311,13 @@ def keep_previous_lanes(W: FloatArray, L: int) -> None:
 def metrics_lanes(
     W: FloatArray, L: int, k: int, t: float, n_steps: int, dt: float,
     tol: tuple[float, float, float], radii: tuple[float, float], station: bool,
+    p2: FloatArray,
 ) -> None:  # fmt: skip
     """Update every lane's online metrics with sample ``k`` (see :mod:`stratoship.metrics`).
 
     ``radii`` are those of ``within_1km`` and ``within_5km`` (m); ``station`` adds the
-    excursion's 95th percentile (:func:`p_square_lane`).
+    excursion's 95th percentile (:func:`p_square_update`, on a lane's markers copied into
+    the scratch ``p2``, shape (10,)).
     """
     step = 1.0 if k < n_steps else 0.0  # the fractions of time: a count of the steps
     for n in range(L):
@@ -337,7 +339,11 @@ def metrics_lanes(
         for n in range(L):
             e_x = W[E * L + n]
             e_y = W[(E + 1) * L + n]
-            p_square_lane(W, L, n, k, math.sqrt(e_x * e_x + e_y * e_y))
+            for j in range(10):
+                p2[j] = W[(P2 + j) * L + n]
+            W[(MET + M_P95) * L + n] = p_square_update(p2, k, math.sqrt(e_x * e_x + e_y * e_y))
+            for j in range(10):
+                W[(P2 + j) * L + n] = p2[j]
     for i in range(3):
         tol_i = tol[i]
         for n in range(L):
@@ -378,73 +384,77 @@ _P2_DN: Final = (0.0, 0.475, 0.95, 0.975, 1.0)
 
 
 @njit(cache=True, error_model="numpy")
-def p_square_lane(W: FloatArray, L: int, n: int, k: int, x: float) -> None:
-    """Feed observation ``k`` (the ``k + 1``-th), ``x``, to lane ``n``'s P-square estimate of
-    the 95th percentile, written to the ``p95_excursion`` metric.
+def p_square_update(q: FloatArray, k: int, x: float) -> float:  # pragma: no cover
+    """Feed observation ``k`` (the ``k + 1``-th), ``x``, to a P-square estimate of the 95th
+    percentile held in ``q``; return the estimate.
 
     The P-square algorithm (Jain & Chlamtac, "The P^2 algorithm for dynamic calculation of
     quantiles and histograms without storing observations", CACM 28(10), 1985): five
-    markers (heights ``q``, positions ``m``), the middle one the estimate, moved by
-    piecewise-parabolic interpolation as the observations arrive. Memory O(1); the first
-    five observations are kept and sorted. Mirrored by :func:`stratoship.metrics.p_square`.
+    markers, heights ``q[0:5]`` and positions ``q[5:10]`` (1-based counts, as floats), the
+    middle one the estimate, moved by piecewise-parabolic interpolation as the observations
+    arrive. Memory O(1); the first five observations are kept and sorted. Mirrored by
+    :func:`stratoship.metrics.p_square`.
+
+    ``q`` is a small array of the caller's, not the work array: a call that is not inlined
+    and takes the work array takes its pointer out of the kernel, and LLVM's no-alias
+    assumptions about it with it (docs/model.md, "the P-square lesson").
     """
-    q = P2  # heights q_0..q_4, then positions m_0..m_4 (1-based counts, as floats)
     if k < 5:
-        W[(q + k) * L + n] = x
+        q[k] = x
         if k < 4:
             best = x  # fewer than five observations: the largest so far
             for j in range(k):
-                v = W[(q + j) * L + n]
+                v = q[j]
                 best = v if v > best else best
-            W[(MET + M_P95) * L + n] = best
-            return
+            return best
         for i in range(1, 5):  # insertion sort of the first five
-            v = W[(q + i) * L + n]
+            v = q[i]
             j = i - 1
-            while j >= 0 and W[(q + j) * L + n] > v:
-                W[(q + j + 1) * L + n] = W[(q + j) * L + n]
+            while j >= 0 and q[j] > v:
+                q[j + 1] = q[j]
                 j -= 1
-            W[(q + j + 1) * L + n] = v
+            q[j + 1] = v
         for i in range(5):
-            W[(q + 5 + i) * L + n] = i + 1.0
-        W[(MET + M_P95) * L + n] = W[(q + 2) * L + n]
-        return
+            q[5 + i] = i + 1.0
+        middle: float = q[2]
+        return middle
     # the cell of x; extend the extremes
-    if x < W[q * L + n]:
-        W[q * L + n] = x
+    if x < q[0]:
+        q[0] = x
         c = 0
-    elif x >= W[(q + 4) * L + n]:
-        W[(q + 4) * L + n] = x
+    elif x >= q[4]:
+        q[4] = x
         c = 3
     else:
         c = 0
-        while c < 3 and x >= W[(q + c + 1) * L + n]:
+        while c < 3 and x >= q[c + 1]:
             c += 1
     for i in range(c + 1, 5):
-        W[(q + 5 + i) * L + n] += 1.0
+        q[5 + i] += 1.0
     count = k + 1.0  # observations so far, this one included
     for i in range(1, 4):
-        h = W[(q + i) * L + n]
-        m = W[(q + 5 + i) * L + n]
-        m_lo = W[(q + 5 + i - 1) * L + n]
-        m_hi = W[(q + 5 + i + 1) * L + n]
+        h = q[i]
+        m = q[5 + i]
+        m_lo = q[5 + i - 1]
+        m_hi = q[5 + i + 1]
         delta = 1.0 + (count - 1.0) * _P2_DN[i] - m
         if (delta >= 1.0 and m_hi - m > 1.0) or (delta <= -1.0 and m_lo - m < -1.0):
             sgn = 1.0 if delta > 0.0 else -1.0
-            h_lo = W[(q + i - 1) * L + n]
-            h_hi = W[(q + i + 1) * L + n]
+            h_lo = q[i - 1]
+            h_hi = q[i + 1]
             parabolic = h + sgn / (m_hi - m_lo) * (
                 (m - m_lo + sgn) * (h_hi - h) / (m_hi - m)
                 + (m_hi - m - sgn) * (h - h_lo) / (m - m_lo)
             )
             if h_lo < parabolic < h_hi:
-                W[(q + i) * L + n] = parabolic
+                q[i] = parabolic
             elif sgn > 0.0:
-                W[(q + i) * L + n] = h + (h_hi - h) / (m_hi - m)
+                q[i] = h + (h_hi - h) / (m_hi - m)
             else:
-                W[(q + i) * L + n] = h - (h_lo - h) / (m_lo - m)
-            W[(q + 5 + i) * L + n] = m + sgn
-    W[(MET + M_P95) * L + n] = W[(q + 2) * L + n]
+                q[i] = h - (h_lo - h) / (m_lo - m)
+            q[5 + i] = m + sgn
+    estimate: float = q[2]
+    return estimate
 
 
 @njit(cache=True, inline="always", error_model="numpy")
