@@ -103,6 +103,25 @@ def test_bad_spaces_name_the_gain(kwargs: dict[str, Any], message: str) -> None:
         SearchSpace.build(SC.law("smc"), **kwargs)
 
 
+def test_a_gain_of_a_nested_table_is_searched_by_its_dotted_name() -> None:
+    """fls.gamma_W: the fuzzy approximator's adaptation gain, inside FLS-FTSMC's fls table."""
+    law = law_class("fls-ftsmc")()
+    space = SearchSpace.build(law, gains=["kappa", "fls.gamma_W"],
+                              ranges=[parse_range("fls.gamma_W=1e-4:10")])  # fmt: skip
+    assert [d.param for d in space.dimensions] == ["kappa.x", "kappa.y", "kappa.psi",
+                                                   "fls.gamma_W"]  # fmt: skip
+    point = {"kappa.x": 1.0, "kappa.y": 2.0, "kappa.psi": 3.0, "fls.gamma_W": 0.25}
+    tuned = space.build_law(point)
+    assert tuned.to_dict()["kappa"] == [1.0, 2.0, 3.0]
+    assert tuned.fls.gamma_W == 0.25
+    assert tuned.fls.beta_W == law.fls.beta_W  # the rest of the table is the scenario's
+    assert space.base["fls"]["gamma_W"] == law.fls.gamma_W  # and the base is not changed
+    with pytest.raises(ValueError, match=r"has no gain 'fls\.nope'; its gains: .*fls\.gamma_W"):
+        SearchSpace.build(law, gains=["fls.nope"])
+    with pytest.raises(ValueError, match="has no declared range"):
+        SearchSpace.build(law, gains=["fls.gamma_W"])
+
+
 def test_parse_range() -> None:
     assert parse_range("alpha.psi=0.01:1") == ("alpha.psi", 0.01, 1.0)
     for bad in ("alpha", "alpha=1", "=1:2", "alpha=a:b"):
@@ -116,6 +135,21 @@ def test_a_law_with_nothing_to_tune_is_refused() -> None:
 
 
 # ----------------------------------------------------------------- the objectives
+
+
+def test_final_error_constraints_by_hand() -> None:
+    """The heading counts: a run home in position but turned round violates --max-final-yaw."""
+    metrics = {
+        "final_e_x": np.array([0.3, 3.0]), "final_e_y": np.array([0.4, 4.0]),
+        "final_e_psi": np.array([-0.02, 0.005]), "itae_x": np.ones(2), "itae_y": np.ones(2),
+    }  # fmt: skip
+    s = score(metrics, np.ones(2, bool), objectives=["itae"], duration=100.0,
+              limits={"final_position_error": 1.0, "final_yaw_error": 0.01}, reference=[2.0],
+              penalty=1.0)  # fmt: skip
+    assert s.violations["final_position_error"] == pytest.approx((0.0 + 4.0) / 2, rel=1e-15)
+    assert s.violations["final_yaw_error"] == pytest.approx((1.0 + 0.0) / 2, rel=1e-15)
+    assert s.peaks == {"final_position_error": 5.0, "final_yaw_error": 0.02}
+    assert s.values[0] == pytest.approx(2.0 + 2.0 * (2.0 + 0.5), rel=1e-15)
 
 
 def test_score_by_hand() -> None:

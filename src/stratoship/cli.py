@@ -416,6 +416,14 @@ def tune(
     max_chatter: Annotated[
         float | None, typer.Option("--max-chatter", help="Penalise force chattering above, N/s.")
     ] = None,
+    max_final_error: Annotated[
+        float | None,
+        typer.Option("--max-final-error", help="Penalise a final position error above, m."),
+    ] = None,
+    max_final_yaw: Annotated[
+        float | None,
+        typer.Option("--max-final-yaw", help="Penalise a final yaw error above, rad."),
+    ] = None,
     penalty: Annotated[float, typer.Option("--penalty", help="Penalty weight P (>= 0).")] = 10.0,
     validate_runs: Annotated[
         int | None,
@@ -449,7 +457,8 @@ def tune(
             ranges=[parse_range(r) for r in ranges or []], shared=shared,
         )  # fmt: skip
         asked = {"peak_airspeed": max_airspeed, "peak_force": max_force,
-                 "chatter_force": max_chatter}  # fmt: skip
+                 "chatter_force": max_chatter, "final_position_error": max_final_error,
+                 "final_yaw_error": max_final_yaw}  # fmt: skip
         limits = {name: value for name, value in asked.items() if value is not None}
         spec = TuneSpec(
             scenario=sc, space=space, trials=trials, runs=runs,

@@ -135,6 +135,10 @@ CONSTRAINTS: Final[dict[str, Constraint]] = {
                    lambda m: np.maximum(np.asarray(m["peak_tau_u"]), np.asarray(m["peak_tau_v"]))),
         Constraint("chatter_force", "--max-chatter", "N/s",
                    lambda m: np.asarray(m["chatter_tau_u"]) + np.asarray(m["chatter_tau_v"])),
+        Constraint("final_position_error", "--max-final-error", "m",
+                   lambda m: np.hypot(np.asarray(m["final_e_x"]), np.asarray(m["final_e_y"]))),
+        Constraint("final_yaw_error", "--max-final-yaw", "rad",
+                   lambda m: np.abs(np.asarray(m["final_e_psi"], dtype=np.float64))),
     )
 }  # fmt: skip
 

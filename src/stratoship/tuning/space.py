@@ -66,6 +66,48 @@ def parse_range(text: str) -> tuple[str, float, float]:
         ) from None
 
 
+def _get(base: Mapping[str, Any], gain: str) -> Any:
+    """The value of ``gain`` in a law's section: a key, or ``table.key`` in a nested table."""
+    value: Any = base
+    for part in gain.split("."):
+        value = value[part]
+    return value
+
+
+def _has(base: Mapping[str, Any], gain: str) -> bool:
+    try:
+        value = _get(base, gain)
+    except (KeyError, TypeError):
+        return False
+    return not isinstance(value, Mapping)
+
+
+def _names(base: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Every gain of a section, nested tables' as ``table.key``."""
+    out: list[str] = []
+    for k, v in base.items():
+        out += _names(v, f"{prefix}{k}.") if isinstance(v, Mapping) else [f"{prefix}{k}"]
+    return sorted(out)
+
+
+def _split(base: Mapping[str, Any], name: str) -> tuple[str, str]:
+    """``--range`` NAME as (gain, axis name): ``alpha.psi`` is alpha's yaw axis,
+    ``fls.gamma_W`` the gain of a nested table, ``fls.x.psi`` an axis of one."""
+    parts = name.split(".")
+    for n in range(len(parts), 0, -1):
+        gain = ".".join(parts[:n])
+        if _has(base, gain):
+            return gain, ".".join(parts[n:])
+    return parts[0], ".".join(parts[1:])
+
+
+def _copy(base: Mapping[str, Any]) -> dict[str, Any]:
+    return {
+        k: _copy(v) if isinstance(v, Mapping) else (list(v) if isinstance(v, list) else v)
+        for k, v in base.items()
+    }
+
+
 @dataclass(frozen=True)
 class SearchSpace:
     """The gains of one law that a study searches.
@@ -104,8 +146,8 @@ class SearchSpace:
             The gains to search (default: every one the law declares tunable).
         ranges : sequence of (name, low, high)
             Ranges replacing the declared ones; ``name`` is a gain (every axis) or
-            ``gain.axis`` (``alpha.psi``). A gain not declared tunable but given a range is
-            searched too.
+            ``gain.axis`` (``alpha.psi``); a gain of a nested table is ``table.gain``
+            (``fls.gamma_W``). A gain not declared tunable but given a range is searched too.
         shared : bool
             One value for the three axes of a three-valued gain.
         log : bool, optional
@@ -122,14 +164,14 @@ class SearchSpace:
         declared: dict[str, Tunable] = dict(cls_.tunable)
         per_gain: dict[str, dict[int | None, tuple[float, float]]] = {}
         for name, lo, hi in ranges:
-            gain, _, axis_name = name.partition(".")
-            if gain not in base:
+            gain, axis_name = _split(base, name)
+            if not _has(base, gain):
                 raise ValueError(
-                    f"--range: {law.name} has no gain {gain!r}; its gains: {sorted(base)}"
+                    f"--range: {law.name} has no gain {gain!r}; its gains: {_names(base)}"
                 )
             axis: int | None = None
             if axis_name:
-                if axis_name not in AXES or not isinstance(base[gain], list):
+                if axis_name not in AXES or not isinstance(_get(base, gain), list):
                     raise ValueError(f"--range: {name!r} names no axis of {gain} (axes {AXES})")
                 axis = AXES.index(axis_name)
             per_gain.setdefault(gain, {})[axis] = (lo, hi)
@@ -142,11 +184,11 @@ class SearchSpace:
             )
         dims: list[Dimension] = []
         for gain in dict.fromkeys(chosen):
-            if gain not in base:
+            if not _has(base, gain):
                 raise ValueError(
-                    f"--gains: {law.name} has no gain {gain!r}; its gains: {sorted(base)}"
+                    f"--gains: {law.name} has no gain {gain!r}; its gains: {_names(base)}"
                 )
-            value = base[gain]
+            value = _get(base, gain)
             if isinstance(value, bool) or not isinstance(value, list | int | float):
                 raise ValueError(f"--gains: {law.name}.{gain} is not a number, cannot be tuned")
             n_axes = len(value) if isinstance(value, list) else 1
@@ -178,7 +220,7 @@ class SearchSpace:
         dimension whose axes differ)."""
         point: dict[str, float] = {}
         for d in self.dimensions:
-            value = self.base[d.gain]
+            value = _get(self.base, d.gain)
             if isinstance(value, list):
                 values = value if d.axis is None else [value[d.axis]]
                 if len(set(values)) != 1:
@@ -193,16 +235,20 @@ class SearchSpace:
 
     def section(self, point: Mapping[str, float]) -> dict[str, Any]:
         """The law's TOML section with a point's gains in place."""
-        out = {k: (list(v) if isinstance(v, list) else v) for k, v in self.base.items()}
+        out = _copy(self.base)
         for d in self.dimensions:
             v = float(point[d.param])
-            if isinstance(out[d.gain], list):
+            *outer, key = d.gain.split(".")
+            table = out
+            for part in outer:  # a gain of a nested table (fls.gamma_W)
+                table = table[part]
+            if isinstance(table[key], list):
                 if d.axis is None:
-                    out[d.gain] = [v] * len(out[d.gain])
+                    table[key] = [v] * len(table[key])
                 else:
-                    out[d.gain][d.axis] = v
+                    table[key][d.axis] = v
             else:
-                out[d.gain] = v
+                table[key] = v
         return out
 
     def build_law(self, point: Mapping[str, float]) -> ControlLaw:
