@@ -10,10 +10,15 @@ load it.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 
 from stratoship.disturbances import yang2019_disturbance
 from stratoship.engine import CHANNELS
@@ -78,3 +83,80 @@ def assert_matches_reference(engine: FloatArray, reference: FloatArray, *, rel: 
     worst = int(np.argmax(err))
     assert err.max() <= rel, f"{CHANNELS[worst]}: relative error {err.max():.3g} > {rel}"
     return n
+
+
+# ----------------------------------------------------------------- the first use, up front
+
+#: The test of a cold first use (tests/test_first_use.py).
+FIRST_USE_TEST: Final = (
+    "test_first_use.py::test_a_fresh_cache_compiles_once_with_one_notice_then_loads"
+)
+#: Its command, less the output folder: a batch of 20 (a lane group and four runs alone),
+#: so both lane counts compile, the second in a helper process.
+FIRST_USE_CMD: Final = [sys.executable, "-m", "stratoship", "simulate", "--controller", "ntsmc",
+                        "--runs", "20", "--out"]  # fmt: skip
+
+
+class FirstUse:
+    """The first process of the first-use test, started before any test runs.
+
+    Compiling the engine's core is most of a cold test session (two lane counts, minutes).
+    Where the session's own kernel cache is cold (a clean CI checkout), the first-use
+    process *is* the session's first use: it runs at once, in that cache, and every test
+    after it loads what it compiled, instead of compiling the core again in-process.
+    Where the cache is warm (a developer's rerun), it runs in a fresh cache of its own, in
+    the background, on a core the (serial) tests leave idle.
+
+    Attributes
+    ----------
+    env : dict of str to str
+        Its environment (the second process of the test uses the same).
+    out : pathlib.Path
+        A folder for the test's outputs.
+    shared : bool
+        Whether it compiled into the session's cache.
+    """
+
+    def __init__(self) -> None:
+        from stratoship.engine.codegen import core_module
+
+        self.out = Path(tempfile.mkdtemp(prefix="stratoship-first-use-"))
+        self.env = {k: v for k, v in os.environ.items() if k != "STRATOSHIP_COMPILE_NOTICE"}
+        core = Path(str(core_module().__file__))
+        markers = [core.with_suffix(f".run_groups_serial-{L}.compiled") for L in (1, 16)]
+        self.shared = not any(m.exists() for m in markers)
+        if not self.shared:
+            self.env["NUMBA_CACHE_DIR"] = str(self.out / "cache")
+            self.env["STRATOSHIP_CACHE_DIR"] = str(self.out / "cache" / "kernels")
+        self._proc = subprocess.Popen(
+            [*FIRST_USE_CMD, str(self.out / "a")], env=self.env, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        self._done: subprocess.CompletedProcess[str] | None = None
+        if self.shared:
+            self.first()
+
+    def first(self) -> subprocess.CompletedProcess[str]:
+        """The first process, once it has finished (waits for it)."""
+        if self._done is None:
+            out, err = self._proc.communicate(timeout=900)
+            self._done = subprocess.CompletedProcess(self._proc.args, self._proc.returncode,
+                                                     out, err)  # fmt: skip
+        return self._done
+
+
+_FIRST_USE: list[FirstUse] = []
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Start the first-use process if its test was collected (see :class:`FirstUse`)."""
+    if any(item.nodeid.endswith(FIRST_USE_TEST) for item in session.items):
+        _FIRST_USE.append(FirstUse())
+
+
+@pytest.fixture(scope="session")
+def first_use() -> FirstUse:
+    """The :class:`FirstUse` of this session (started now if collection did not)."""
+    if not _FIRST_USE:
+        _FIRST_USE.append(FirstUse())
+    return _FIRST_USE[0]

@@ -3,30 +3,26 @@
 from __future__ import annotations
 
 import ast
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import stratoship
+from conftest import FIRST_USE_CMD, FirstUse
 from stratoship.engine.codegen import COMPILE_NOTICE, FRONT_END, kernel_sources
 
 
-def test_a_fresh_cache_compiles_once_with_one_notice_then_loads(tmp_path: Path) -> None:
-    env = {k: v for k, v in os.environ.items() if k != "STRATOSHIP_COMPILE_NOTICE"}
-    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache")
-    env["STRATOSHIP_CACHE_DIR"] = str(tmp_path / "cache" / "kernels")
-    cmd = [sys.executable, "-m", "stratoship", "simulate", "--controller", "ntsmc",
-           "--runs", "20", "--out"]  # fmt: skip
-    first = subprocess.run([*cmd, str(tmp_path / "a")], capture_output=True, text=True,
-                           env=env, timeout=900)  # fmt: skip
+def test_a_fresh_cache_compiles_once_with_one_notice_then_loads(first_use: FirstUse) -> None:
+    """The first process (started before the tests, conftest.FirstUse) compiled, saying so
+    in one line; a second one loads the cache, silently, to the same bytes."""
+    first = first_use.first()
     assert first.returncode == 0, first.stderr
     assert first.stderr.splitlines() == [COMPILE_NOTICE]
-    second = subprocess.run([*cmd, str(tmp_path / "b")], capture_output=True, text=True,
-                            env=env, timeout=300)  # fmt: skip
+    second = subprocess.run([*FIRST_USE_CMD, str(first_use.out / "b")], capture_output=True,
+                            text=True, env=first_use.env, timeout=300)  # fmt: skip
     assert second.returncode == 0, second.stderr
     assert second.stderr == ""
-    assert (tmp_path / "a" / "runs.csv").read_bytes() == (tmp_path / "b" / "runs.csv").read_bytes()
+    a, b = (first_use.out / name / "runs.csv" for name in ("a", "b"))
+    assert a.read_bytes() == b.read_bytes()
 
 
 def _imported_modules(path: Path, package: Path) -> set[str]:
