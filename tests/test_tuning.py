@@ -217,6 +217,20 @@ def test_a_small_study_beats_the_defaults_and_validates(tmp_path: Path) -> None:
         assert list(parquet[column]) == list(frame[column]), column
 
 
+def test_a_study_of_a_nested_gain_writes_it_where_it_belongs(tmp_path: Path) -> None:
+    space = SearchSpace.build(SC.law("fls-ftsmc"), gains=["fls.gamma_W"],
+                              ranges=[parse_range("fls.gamma_W=0.5:4")])  # fmt: skip
+    spec = TuneSpec(scenario=SC, space=space, trials=3, runs=1, seed=5)
+    run_tuning(spec, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    best = summary["best_params"]["fls.gamma_W"]
+    assert summary["best_gains"] == {"fls.gamma_W": best}
+    assert summary["defaults_gains"] == {"fls.gamma_W": 2.0}
+    law = Scenario.from_file(tmp_path / "best.toml").law("fls-ftsmc")
+    assert law.to_dict()["fls"]["gamma_W"] == best
+    assert "`fls.gamma_W`" in (tmp_path / "report.md").read_text()
+
+
 def test_best_toml_round_trips_through_simulate(tmp_path: Path) -> None:
     r = run_cli(["tune", *ALPHA, "--trials", "5", "--runs", "3", "--seed", "4", "--quiet",
                  "--html", "--out", str(tmp_path / "t")], tmp_path)  # fmt: skip

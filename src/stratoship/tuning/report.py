@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from stratoship.tuning.objectives import CONSTRAINTS, OBJECTIVES, TrialScore
+from stratoship.tuning.space import gain_value
 from stratoship.tuning.study import (
     Runner,
     TuneOutcome,
@@ -139,8 +140,10 @@ def write_outputs(outcome: TuneOutcome, spec: TuneSpec, out: Path, runner: Runne
         "validation_runs": spec.validate_runs or spec.runs,
         "best_slot": int(best.user_attrs["slot"]),
         "best_params": dict(best.params),
-        "best_gains": {d.gain: best_section[d.gain] for d in spec.space.dimensions},
-        "defaults_gains": {d.gain: spec.space.base[d.gain] for d in spec.space.dimensions},
+        "best_gains": {d.gain: gain_value(best_section, d.gain) for d in spec.space.dimensions},
+        "defaults_gains": {
+            d.gain: gain_value(spec.space.base, d.gain) for d in spec.space.dimensions
+        },
         "tuning": {"defaults": _record(outcome.defaults), "best": _attrs_record(best)},
         "validation": {"defaults": _record(val_defaults), "best": _record(val_best)},
     }
@@ -312,7 +315,8 @@ def _report(
     best = summary["best_params"]
     base = spec.space.base
     for d in spec.space.dimensions:
-        value = base[d.gain] if d.axis is None else base[d.gain][d.axis]
+        value = gain_value(base, d.gain)
+        value = value if d.axis is None else value[d.axis]
         scale = "log" if d.log else "linear"
         lines.append(f"| `{d.param}` | [{d.low:.4g}, {d.high:.4g}] | {scale} | "
                      f"{_fmt(value)} | {_fmt(best[d.param])} |")  # fmt: skip

@@ -17,7 +17,7 @@ from typing import Any
 from stratoship.control.base import AXES, ControlLaw, Tunable
 from stratoship.control.registry import law_class
 
-__all__ = ["Dimension", "SearchSpace", "parse_range"]
+__all__ = ["Dimension", "SearchSpace", "gain_value", "parse_range"]
 
 
 @dataclass(frozen=True)
@@ -66,8 +66,21 @@ def parse_range(text: str) -> tuple[str, float, float]:
         ) from None
 
 
-def _get(base: Mapping[str, Any], gain: str) -> Any:
-    """The value of ``gain`` in a law's section: a key, or ``table.key`` in a nested table."""
+def gain_value(base: Mapping[str, Any], gain: str) -> Any:
+    """The value of ``gain`` in a law's section: a key, or ``table.key`` in a nested table.
+
+    Parameters
+    ----------
+    base : mapping
+        A law's TOML section (:meth:`stratoship.control.ControlLaw.to_dict`).
+    gain : str
+        ``alpha``, or ``fls.gamma_W``.
+
+    Returns
+    -------
+    Any
+        The value (a number, or a list of three).
+    """
     value: Any = base
     for part in gain.split("."):
         value = value[part]
@@ -76,7 +89,7 @@ def _get(base: Mapping[str, Any], gain: str) -> Any:
 
 def _has(base: Mapping[str, Any], gain: str) -> bool:
     try:
-        value = _get(base, gain)
+        value = gain_value(base, gain)
     except (KeyError, TypeError):
         return False
     return not isinstance(value, Mapping)
@@ -171,7 +184,7 @@ class SearchSpace:
                 )
             axis: int | None = None
             if axis_name:
-                if axis_name not in AXES or not isinstance(_get(base, gain), list):
+                if axis_name not in AXES or not isinstance(gain_value(base, gain), list):
                     raise ValueError(f"--range: {name!r} names no axis of {gain} (axes {AXES})")
                 axis = AXES.index(axis_name)
             per_gain.setdefault(gain, {})[axis] = (lo, hi)
@@ -188,7 +201,7 @@ class SearchSpace:
                 raise ValueError(
                     f"--gains: {law.name} has no gain {gain!r}; its gains: {_names(base)}"
                 )
-            value = _get(base, gain)
+            value = gain_value(base, gain)
             if isinstance(value, bool) or not isinstance(value, list | int | float):
                 raise ValueError(f"--gains: {law.name}.{gain} is not a number, cannot be tuned")
             n_axes = len(value) if isinstance(value, list) else 1
@@ -220,7 +233,7 @@ class SearchSpace:
         dimension whose axes differ)."""
         point: dict[str, float] = {}
         for d in self.dimensions:
-            value = _get(self.base, d.gain)
+            value = gain_value(self.base, d.gain)
             if isinstance(value, list):
                 values = value if d.axis is None else [value[d.axis]]
                 if len(set(values)) != 1:
