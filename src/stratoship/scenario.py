@@ -930,15 +930,52 @@ def _stratosphere_ble() -> Scenario:
     )  # fmt: skip
 
 
-def _haps20(name: str, description: str, **changes: Any) -> Scenario:
-    """The physical airship (``haps20``: docs/actuators.md) with its three propellers,
-    +-15 % parameter uncertainty, a 10 Hz controller."""
+#: Every law's gains for ``haps20``, per mission, tuned by the procedure of
+#: docs/station-keeping.md ("Gains for haps20").
+HAPS20_GAINS = Path(__file__).with_name("actuators") / "haps20_gains.toml"
+#: The missions the gains file holds: the paper's manoeuvre, and holding a station.
+HAPS20_MISSIONS: tuple[str, ...] = ("manoeuvre", "station")
+
+
+def haps20_laws(mission: str) -> dict[str, ControlLaw]:
+    """The built-in laws with their ``haps20`` gains for a mission (:data:`HAPS20_GAINS`).
+
+    Parameters
+    ----------
+    mission : {"manoeuvre", "station"}
+        ``manoeuvre``: tuned on ``yang2019-physical``; ``station``: tuned holding a
+        station in the wind (the ``station-*`` presets).
+
+    Returns
+    -------
+    dict of str to ControlLaw
+        Every built-in law of the file.
+
+    Raises
+    ------
+    ValueError
+        For another mission.
+    """
+    if mission not in HAPS20_MISSIONS:
+        raise ValueError(f"haps20 mission must be one of {list(HAPS20_MISSIONS)}, got {mission!r}")
+    data = tomllib.loads(HAPS20_GAINS.read_text(encoding="utf-8"))[mission]["controller"]
+    where = f"{HAPS20_GAINS.name}: {mission}.controller"
+    return {
+        name: law_class(name).from_dict(section, where=f"{where}.{name}")
+        for name, section in data.items()
+    }
+
+
+def _haps20(name: str, description: str, mission: str, **changes: Any) -> Scenario:
+    """The physical airship (``haps20``: docs/actuators.md) with its three propellers and
+    its own gains for every law for the mission (:func:`haps20_laws`), +-15 % parameter
+    uncertainty, a 10 Hz controller."""
     from stratoship.actuators.haps20 import haps20_layout
 
     settings: dict[str, Any] = {
         "plant_preset": "haps20", "uncertainty": 0.15, "altitude": 20000.0,
         "aero": DefaultAero(), "actuators": haps20_layout(), "dt": 0.1, "controller": "pid",
-        "disturbance": Disturbance(),
+        "disturbance": Disturbance(), "laws": haps20_laws(mission),
     }  # fmt: skip
     return Scenario(name=name, description=description, **{**settings, **changes})
 
@@ -948,16 +985,23 @@ def _yang2019_physical() -> Scenario:
         "yang2019-physical",
         "The paper's manoeuvre (150 m, 50 m, 0.001 rad) to (1800 m, 950 m, 0.86 rad) flown "
         "by the physical haps20 airship and its three 1 kN propellers through a reference "
-        "model (v_max 15 m/s, a_max 0.05 m/s^2, r_max 0.02 rad/s) in 600 s; +-15 %.",
+        "model (v_max 5 m/s, a_max 0.05 m/s^2, r_max 0.02 rad/s) in 900 s; +-15 %. (Faster, "
+        "the hull's Munk moment at the manoeuvre's 0.36 rad of sideslip exceeds the "
+        "propellers' yaw authority: docs/station-keeping.md.)",
+        "manoeuvre",
         eta0=(150.0, 50.0, 0.001), nu0=(0.0, 0.0, 0.0), eta_d=(1800.0, 950.0, 0.86),
-        duration=600.0,
-        reference=ReferenceModel(omega_n=0.05, zeta=1.0, v_max=15.0, a_max=0.05, r_max=0.02),
+        duration=900.0,
+        reference=ReferenceModel(omega_n=0.05, zeta=1.0, v_max=5.0, a_max=0.05, r_max=0.02),
     )  # fmt: skip
 
 
-def _station(name: str, description: str, wind: Wind) -> Scenario:
+def _station(name: str, description: str, wind: Wind, heading: float) -> Scenario:
+    """24 h on a 1 km watch circle at the origin, held at ``heading`` (rad): into the mean
+    wind where it has one. (Across or with the wind the hull's Munk moment out-turns the
+    propellers above a few m/s: docs/station-keeping.md.)"""
+    pose = (0.0, 0.0, heading)
     return _haps20(
-        name, description, eta0=(0.0, 0.0, 0.0), nu0=(0.0, 0.0, 0.0), eta_d=(0.0, 0.0, 0.0),
+        name, description, "station", eta0=pose, nu0=(0.0, 0.0, 0.0), eta_d=pose,
         duration=86400.0, reference=WatchCircle(radius=1000.0), wind=wind, output_every=10.0,
     )  # fmt: skip
 
@@ -966,8 +1010,9 @@ def _station_calm() -> Scenario:
     return _station(
         "station-calm",
         "Station keeping for 24 h within a 1 km watch circle: haps20 in a 5 m/s mean wind "
-        "with light Dryden turbulence (sigma 0.5 m/s); +-15 %.",
+        "with light Dryden turbulence (sigma 0.5 m/s), nose into the wind; +-15 %.",
         Wind((MeanWind((5.0, 0.0), where="wind"),), Turbulence(sigma=0.5)),
+        math.pi,
     )
 
 
@@ -976,13 +1021,14 @@ def _station_windy() -> Scenario:
         "station-windy",
         "Station keeping for 24 h within a 1 km watch circle: haps20 in a 15 m/s mean wind "
         "with the 1 m/s diurnal tide, moderate Dryden turbulence (sigma 1.5 m/s) and two "
-        "5 m/s 1-cosine gusts; +-15 %.",
+        "5 m/s 1-cosine gusts, nose into the mean wind; +-15 %.",
         Wind(
             (MeanWind((15.0, 0.0), where="wind"), Tide.preset("diurnal", where="wind.tides[0]"),
              Gust(start=20000.0, duration=600.0, amplitude=(0.0, 5.0), where="wind.gusts[0]"),
              Gust(start=60000.0, duration=600.0, amplitude=(5.0, 0.0), where="wind.gusts[1]")),
             Turbulence(sigma=1.5),
         ),
+        math.pi,
     )  # fmt: skip
 
 
@@ -991,8 +1037,9 @@ def _station_ble() -> Scenario:
         "station-ble",
         "Station keeping for 24 h within a 1 km watch circle: haps20 in an ERA5-trained wind "
         "field at 5,500 Pa (the Balloon Learning Environment's decoder, a field per run; "
-        "needs the ble extra); +-15 %.",
+        "needs the ble extra), heading 0 (the field's wind turns); +-15 %.",
         Wind((), None, FieldSpec("ble", 5500.0)),
+        0.0,
     )
 
 
