@@ -9,10 +9,12 @@ load it.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Final
 
@@ -87,10 +89,6 @@ def assert_matches_reference(engine: FloatArray, reference: FloatArray, *, rel: 
 
 # ----------------------------------------------------------------- the first use, up front
 
-#: The test of a cold first use (tests/test_first_use.py).
-FIRST_USE_TEST: Final = (
-    "test_first_use.py::test_a_fresh_cache_compiles_once_with_one_notice_then_loads"
-)
 #: Its command, less the output folder: a batch of 20 (a lane group and four runs alone),
 #: so both lane counts compile, the second in a helper process.
 FIRST_USE_CMD: Final = [sys.executable, "-m", "stratoship", "simulate", "--controller", "ntsmc",
@@ -102,10 +100,11 @@ class FirstUse:
 
     Compiling the engine's core is most of a cold test session (two lane counts, minutes).
     Where the session's own kernel cache is cold (a clean CI checkout), the first-use
-    process *is* the session's first use: it runs at once, in that cache, and every test
-    after it loads what it compiled, instead of compiling the core again in-process.
-    Where the cache is warm (a developer's rerun), it runs in a fresh cache of its own, in
-    the background, on a core the (serial) tests leave idle.
+    process *is* the session's first use: it runs at once, in that cache, before the tests
+    (and before pytest-xdist's workers start), and every test after it loads what it
+    compiled. Where the cache is warm (a developer's rerun), it runs in a fresh cache of its
+    own, in the background. Its output goes to files in :attr:`out`, so that the test can
+    read it in whichever process runs it (:meth:`load`).
 
     Attributes
     ----------
@@ -117,46 +116,86 @@ class FirstUse:
         Whether it compiled into the session's cache.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, out: Path, env: dict[str, str], shared: bool) -> None:
+        self.out = out
+        self.env = env
+        self.shared = shared
+
+    @classmethod
+    def start(cls) -> FirstUse:
+        """Start the first process (and wait for it where the cache is the session's)."""
         from stratoship.engine.codegen import core_module
 
-        self.out = Path(tempfile.mkdtemp(prefix="stratoship-first-use-"))
-        self.env = {k: v for k, v in os.environ.items() if k != "STRATOSHIP_COMPILE_NOTICE"}
+        out = Path(tempfile.mkdtemp(prefix="stratoship-first-use-"))
+        env = {k: v for k, v in os.environ.items() if k != "STRATOSHIP_COMPILE_NOTICE"}
         core = Path(str(core_module().__file__))
         markers = [core.with_suffix(f".run_groups_serial-{L}.compiled") for L in (1, 16)]
-        self.shared = not any(m.exists() for m in markers)
-        if not self.shared:
-            self.env["NUMBA_CACHE_DIR"] = str(self.out / "cache")
-            self.env["STRATOSHIP_CACHE_DIR"] = str(self.out / "cache" / "kernels")
-        self._proc = subprocess.Popen(
-            [*FIRST_USE_CMD, str(self.out / "a")], env=self.env, stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
-        self._done: subprocess.CompletedProcess[str] | None = None
-        if self.shared:
-            self.first()
+        shared = not any(m.exists() for m in markers)
+        if not shared:
+            env["NUMBA_CACHE_DIR"] = str(out / "cache")
+            env["STRATOSHIP_CACHE_DIR"] = str(out / "cache" / "kernels")
+        (out / "env.json").write_text(json.dumps({"env": env, "shared": shared}))
+        script = (
+            "import subprocess, sys\n"
+            f"r = subprocess.run({[*FIRST_USE_CMD, str(out / 'a')]!r}, capture_output=True, "
+            "text=True)\n"
+            f"open({str(out / 'stdout')!r}, 'w').write(r.stdout)\n"
+            f"open({str(out / 'stderr')!r}, 'w').write(r.stderr)\n"
+            f"open({str(out / 'rc')!r}, 'w').write(str(r.returncode))\n"
+        )
+        proc = subprocess.Popen([sys.executable, "-c", script], env=env)
+        if shared:
+            proc.wait(timeout=900)
+        return cls(out, env, shared)
+
+    @classmethod
+    def load(cls, out: Path) -> FirstUse:
+        """The first use that :meth:`start` began, from its folder."""
+        data = json.loads((out / "env.json").read_text())
+        return cls(out, data["env"], data["shared"])
 
     def first(self) -> subprocess.CompletedProcess[str]:
-        """The first process, once it has finished (waits for it)."""
-        if self._done is None:
-            out, err = self._proc.communicate(timeout=900)
-            self._done = subprocess.CompletedProcess(self._proc.args, self._proc.returncode,
-                                                     out, err)  # fmt: skip
-        return self._done
+        """The first process, once it has finished (waits for it, up to 15 minutes)."""
+        rc = self.out / "rc"
+        deadline = time.monotonic() + 900.0
+        while not rc.exists() and time.monotonic() < deadline:
+            time.sleep(0.5)
+        if not rc.exists():
+            raise TimeoutError(f"the first-use process did not finish: {self.out}")
+        return subprocess.CompletedProcess(
+            FIRST_USE_CMD, int(rc.read_text()), (self.out / "stdout").read_text(),
+            (self.out / "stderr").read_text(),
+        )  # fmt: skip
 
 
-_FIRST_USE: list[FirstUse] = []
+#: Where the first use of this session keeps its outputs (set once, by the main process,
+#: before any pytest-xdist worker starts: the workers inherit it).
+FIRST_USE_DIR: Final = "STRATOSHIP_TEST_FIRST_USE"
 
 
-def pytest_collection_finish(session: pytest.Session) -> None:
-    """Start the first-use process if its test was collected (see :class:`FirstUse`)."""
-    if any(item.nodeid.endswith(FIRST_USE_TEST) for item in session.items):
-        _FIRST_USE.append(FirstUse())
+def _runs_first_use(config: pytest.Config) -> bool:
+    """Whether this invocation may run the first-use test (the whole suite, or its file)."""
+    args = [str(a) for a in config.args] or ["tests"]
+    return any(Path(a.split("::")[0]).name in ("tests", "test_first_use.py", ".")
+               or Path(a.split("::")[0]).resolve() == Path(__file__).parent
+               for a in args)  # fmt: skip
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """In the main process (not a pytest-xdist worker), start the first use (see
+    :class:`FirstUse`) when the first-use test may run."""
+    if hasattr(config, "workerinput") or FIRST_USE_DIR in os.environ:
+        return
+    if _runs_first_use(config):
+        os.environ[FIRST_USE_DIR] = str(FirstUse.start().out)
 
 
 @pytest.fixture(scope="session")
 def first_use() -> FirstUse:
-    """The :class:`FirstUse` of this session (started now if collection did not)."""
-    if not _FIRST_USE:
-        _FIRST_USE.append(FirstUse())
-    return _FIRST_USE[0]
+    """The :class:`FirstUse` of this session (started now if the main process did not)."""
+    where = os.environ.get(FIRST_USE_DIR)
+    if where is None:
+        found = FirstUse.start()
+        os.environ[FIRST_USE_DIR] = str(found.out)
+        return found
+    return FirstUse.load(Path(where))
