@@ -376,6 +376,9 @@ def test_bad_tuning_input_exits_2_with_one_line(tmp_path: Path) -> None:
         "unwritable out": [*base, "--out", "/proc/no/such/dir"],
         "zero trials": ["tune", "--trials", "0", "--out", "g"],
         "bad range text": [*base, "--range", "alpha", "--out", "h"],
+        "negative final yaw": [*base, "--max-final-yaw", "-0.01", "--out", "i"],
+        "unknown nested gain": [*base, "--controller", "fls-ftsmc", "--gains", "fls.nope",
+                                "--out", "j"],
     }  # fmt: skip
     expected = {
         "unknown law": "--controller must be one of",
@@ -387,6 +390,8 @@ def test_bad_tuning_input_exits_2_with_one_line(tmp_path: Path) -> None:
         "unwritable out": "--out: cannot write",
         "zero trials": "--trials must be an integer >= 1",
         "bad range text": "NAME=LOW:HIGH",
+        "negative final yaw": "--max-final-yaw must be > 0, got -0.01",
+        "unknown nested gain": "has no gain 'fls.nope'",
     }
     for name, r in run_many(jobs, tmp_path).items():
         assert r.rc == 2, f"{name}: {r.explain()}"
