@@ -21,11 +21,8 @@ SEED = 11
 RUNS = 6
 #: The laws with haps20 gains (every built-in law but "none", which commands nothing).
 LAWS = [name for name in BUILTIN_LAWS if name != "none"]
-#: Arrived: final position error (m) and yaw error (rad) below these. FLS-FTSMC does not
-#: arrive to 1 m and 0.01 rad with any gains the procedure found (docs/station-keeping.md:
-#: over 16 fresh airships its worst is 4.1 m and 0.026 rad); its bound is what it does.
-ARRIVED: dict[str, tuple[float, float]] = {name: (1.0, 0.01) for name in LAWS}
-ARRIVED["fls-ftsmc"] = (5.0, 0.05)
+#: Arrived: final position error (m) and yaw error (rad) below these.
+ARRIVED = (1.0, 0.01)
 
 
 def test_the_gains_file_covers_every_built_in_law_for_each_mission() -> None:
@@ -48,7 +45,7 @@ def test_every_law_arrives_on_yang2019_physical_within_limits(law: str) -> None:
     m = out.metrics
     assert all(Status(int(s)) == Status.OK for s in out.status), law
     final = np.hypot(m["final_e_x"], m["final_e_y"])
-    position, yaw = ARRIVED[law]
+    position, yaw = ARRIVED
     assert np.all(final < position), (law, final)  # m
     assert np.all(np.abs(m["final_e_psi"]) < yaw), (law, m["final_e_psi"])  # rad
     assert np.all(m["peak_airspeed"] <= 25.0), (law, m["peak_airspeed"])  # m/s
