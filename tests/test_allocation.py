@@ -206,8 +206,34 @@ def _lane(
     ang = np.zeros(layout.n_propellers)
     delta = np.zeros(layout.n_fins)
     out = np.zeros(3)
-    status = allocate_lane(pack, ws, Q, tau[0], tau[1], tau[2], prev, f, T, ang, delta, out)
+    status = allocate_lane(pack, ws, Q, tau[0], tau[1], tau[2], prev, f, T, ang, delta, out,
+                           False)  # fmt: skip
     return int(status), f, T, ang, out
+
+
+def test_a_kept_elimination_gives_the_same_bits() -> None:
+    # a layout without fins: with ``fixed`` the workspace keeps A and the pseudo-inverse's
+    # elimination from the first call; every later call must equal a fresh one to the bit
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        layout = _random_layout(rng, vectored=bool(rng.random() < 0.7), fins=False)
+        pack = allocation_pack(layout)
+        kept = allocation_workspace(pack)
+        n_prop = layout.n_propellers
+        for _ in range(10):
+            tau = _random_tau(rng, pack, float(rng.uniform(0.05, 3.0)))
+            prev = rng.uniform(-1.0, 1.0, n_prop)
+            outs = []
+            for ws, fixed in ((kept, True), (allocation_workspace(pack), False)):
+                arrays = (np.zeros(pack.B.shape[1]), np.zeros(n_prop), np.zeros(n_prop),
+                          np.zeros(0), np.zeros(3))  # fmt: skip
+                status = allocate_lane(pack, ws, 0.0, tau[0], tau[1], tau[2], prev, *arrays,
+                                       fixed)  # fmt: skip
+                outs.append((status, *arrays))
+            assert kept.ready[0] == 1
+            assert outs[0][0] == outs[1][0]
+            for a, b in zip(outs[0][1:], outs[1][1:], strict=True):
+                assert np.array_equal(a, b)
 
 
 def test_numba_equals_numpy() -> None:

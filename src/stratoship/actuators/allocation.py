@@ -221,6 +221,14 @@ class AllocationWorkspace(NamedTuple):
         The working set.
     lobe : numpy.ndarray of int64, shape (n_act,)
         The lobe chosen for each actuator.
+    LU : numpy.ndarray, shape (3, 3)
+        The pseudo-inverse's 3 x 3 system ``A W^-1 A^T`` eliminated: its upper triangle and,
+        below it, the multipliers of each column.
+    piv : numpy.ndarray of int64, shape (3,)
+        The row each column's pivot came from.
+    ready : numpy.ndarray of int64, shape (2,)
+        ``[1, ok]`` once a layout whose ``A`` never changes (no fins) has its elimination
+        kept here (``ok``: it had no zero pivot); ``[0, 0]`` before.
     """
 
     A: FloatArray
@@ -236,6 +244,9 @@ class AllocationWorkspace(NamedTuple):
     in_set: IntArray
     work_list: IntArray
     lobe: IntArray
+    LU: FloatArray
+    piv: IntArray
+    ready: IntArray
 
 
 def _sector(
@@ -589,6 +600,9 @@ def allocation_workspace(pack: AllocationPack) -> AllocationWorkspace:
         in_set=np.zeros(n_con, dtype=np.int64),
         work_list=np.zeros(max(n, 1), dtype=np.int64),
         lobe=np.zeros(pack.act_kind.shape[0], dtype=np.int64),
+        LU=np.zeros((3, 3)),
+        piv=np.zeros(3, dtype=np.int64),
+        ready=np.zeros(2, dtype=np.int64),
     )
 
 

@@ -20,6 +20,7 @@ from stratoship.actuators.allocation import AllocationPack, AllocationWorkspace
 __all__ = ["allocate_lane"]
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 # the constants of allocation.py, repeated as literals so the compiled code folds them
 _FIXED = 0
@@ -81,6 +82,79 @@ def _gauss(K: FloatArray, m: int, x: FloatArray, rel_tol: float) -> bool:  # pra
 
 
 @njit(cache=True)
+def _eliminate3(
+    K: FloatArray, LU: FloatArray, piv: IntArray, rel_tol: float
+) -> bool:  # pragma: no cover
+    """The elimination of :func:`_gauss` on the ``3 x 3`` matrix ``K[:3, :3]``, kept.
+
+    Into ``LU`` the upper triangle and, below it, each column's multipliers (at the rows
+    they had when that column was eliminated), into ``piv`` each column's pivot row; with
+    :func:`_replay3` on a right-hand side it is :func:`_gauss` on ``K[:3, :4]``, operation
+    for operation (so to the bit). Returns False where :func:`_gauss` would.
+    """
+    for i in range(3):
+        for j in range(3):
+            LU[i, j] = K[i, j]
+    scale = 0.0
+    for i in range(3):
+        for j in range(3):
+            a = abs(LU[i, j])
+            if a > scale:
+                scale = a
+    if scale == 0.0:
+        return False
+    for col in range(3):
+        p = col
+        best = abs(LU[col, col])
+        for i in range(col + 1, 3):
+            a = abs(LU[i, col])
+            if a > best:
+                best = a
+                p = i
+        if best <= rel_tol * scale or best == 0.0:
+            return False
+        piv[col] = p
+        if p != col:
+            for j in range(col, 3):
+                t = LU[col, j]
+                LU[col, j] = LU[p, j]
+                LU[p, j] = t
+        inv = 1.0 / LU[col, col]
+        for i in range(col + 1, 3):
+            factor = LU[i, col] * inv
+            if factor != 0.0:
+                for j in range(col + 1, 3):
+                    LU[i, j] -= factor * LU[col, j]
+            LU[i, col] = factor
+    return True
+
+
+@njit(cache=True)
+def _replay3(LU: FloatArray, piv: IntArray, r0: float, r1: float, r2: float,
+             x: FloatArray) -> None:  # pragma: no cover  # fmt: skip
+    """:func:`_gauss`'s work on the right-hand side ``[r0, r1, r2]``, from
+    :func:`_eliminate3`'s record: the solution into ``x[:3]`` (worked in place)."""
+    x[0] = r0
+    x[1] = r1
+    x[2] = r2
+    for col in range(3):
+        p = piv[col]
+        if p != col:
+            t = x[col]
+            x[col] = x[p]
+            x[p] = t
+        for i in range(col + 1, 3):
+            factor = LU[i, col]
+            if factor != 0.0:
+                x[i] -= factor * x[col]
+    for i in range(2, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, 3):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc / LU[i, i]
+
+
+@njit(cache=True)
 def _con_dot(pack: AllocationPack, k: int, v: FloatArray) -> float:  # pragma: no cover
     out: float = pack.con_g1[k] * v[pack.con_j1[k]] + pack.con_g2[k] * v[pack.con_j2[k]]
     return out
@@ -110,6 +184,7 @@ def allocate_lane(
     out_angle: FloatArray,
     out_delta: FloatArray,
     out_tau: FloatArray,
+    fixed: bool,
 ) -> int:  # pragma: no cover  (compiled; tests/test_allocation.py checks it)
     """Allocate ``tau`` for one airship (compiled twin of ``allocation.allocate``).
 
@@ -134,6 +209,11 @@ def allocate_lane(
         Written: fin deflections, rad.
     out_tau : numpy.ndarray, shape (3,)
         Written: the delivered ``B f`` (N, N, N m); the residual is ``tau - out_tau``.
+    fixed : bool
+        ``pack`` is the one ``ws`` was last called with, and its ``B`` and capacities do not
+        change between calls (a layout without fins, whose capacities depend on ``Q``): the
+        normalised effectiveness and the pseudo-inverse's elimination are then kept in
+        ``ws`` from the first call (the same numbers, not computed again).
 
     Returns
     -------
@@ -148,24 +228,25 @@ def allocate_lane(
     b0 = tau_x / pack.tau_scale[0]
     b1 = tau_y / pack.tau_scale[1]
     b2 = tau_n / pack.tau_scale[2]
-    for j in range(n):
-        s[j] = pack.cap_const[j] + pack.cap_per_Q[j] * Q
-        w[j] = pack.weight[j]
+    ready = ws.ready
+    if not (fixed and ready[0] == 1):
+        for j in range(n):
+            s[j] = pack.cap_const[j] + pack.cap_per_Q[j] * Q
+            w[j] = pack.weight[j]
+            for r in range(3):
+                A[r, j] = B[r, j] * s[j] / pack.tau_scale[r]
+        # 1. weighted pseudo-inverse: lambda = (A W^-1 A^T)^-1 b, phi0 = W^-1 A^T lambda
         for r in range(3):
-            A[r, j] = B[r, j] * s[j] / pack.tau_scale[r]
-
-    # 1. weighted pseudo-inverse: lambda = (A W^-1 A^T)^-1 b, phi0 = W^-1 A^T lambda
-    for r in range(3):
-        for c in range(3):
-            acc = 0.0
-            for j in range(n):
-                acc += A[r, j] * A[c, j] / w[j]
-            K[r, c] = acc
-    K[0, 3] = b0
-    K[1, 3] = b1
-    K[2, 3] = b2
-    have_phi0 = _gauss(K, 3, x, _PIVOT_TOL)
+            for c in range(3):
+                acc = 0.0
+                for j in range(n):
+                    acc += A[r, j] * A[c, j] / w[j]
+                K[r, c] = acc
+        ready[1] = 1 if _eliminate3(K, ws.LU, ws.piv, _PIVOT_TOL) else 0
+        ready[0] = 1 if fixed else 0
+    have_phi0 = ready[1] == 1
     if have_phi0:
+        _replay3(ws.LU, ws.piv, b0, b1, b2, x)
         l0, l1, l2 = x[0], x[1], x[2]
         for j in range(n):
             phi[j] = (A[0, j] * l0 + A[1, j] * l1 + A[2, j] * l2) / w[j]

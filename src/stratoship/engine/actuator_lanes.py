@@ -189,7 +189,7 @@ def act_sample_lanes(
                 a = a - TWO_PI * np.round(a / TWO_PI)
             alpha_prev[i] = a
         allocate_lane(pack, scratch.ws, Q, d_x, d_y, d_n, alpha_prev, scratch.f,
-                      out_thrust, out_angle, out_delta, out_tau)  # fmt: skip
+                      out_thrust, out_angle, out_delta, out_tau, n_fin == 0)  # fmt: skip
         # 2. the thrusts at the angles the propellers will have over the sample
         for i in range(n_prop):
             a = AS[AS_A, i, n]
@@ -209,7 +209,7 @@ def act_sample_lanes(
             apack.B[2, j] = prop[0, i] * s_a - prop[1, i] * c_a
             apack.act_centre[i] = held
         status = allocate_lane(apack, scratch.aws, Q, d_x, d_y, d_n, alpha_prev, scratch.af,
-                               out_thrust, out_angle, out_delta, out_tau)  # fmt: skip
+                               out_thrust, out_angle, out_delta, out_tau, False)  # fmt: skip
         for i in range(n_prop):
             AS[AS_TC, i, n] = _clip(out_thrust[i], dyn.T_min[i], dyn.T_max[i])
         for j in range(n_fin):
