@@ -336,3 +336,18 @@ def test_serial_kernel_equals_the_parallel_kernel_bitwise() -> None:
     np.testing.assert_array_equal(a.trajectories, b.trajectories)
     np.testing.assert_array_equal(a.metrics, b.metrics)
     np.testing.assert_array_equal(a.status, b.status)
+
+
+def test_a_short_disturbance_table_is_kept_and_equals_a_new_one() -> None:
+    from stratoship.disturbances import yang2019_disturbance
+    from stratoship.engine import batch
+
+    dist = yang2019_disturbance()
+    kept = batch._disturbance_table(dist, 0.01, 30_000, 1)  # yang2019: 60,001 rows
+    assert batch._disturbance_table(yang2019_disturbance(), 0.01, 30_000, 1) is kept
+    np.testing.assert_array_equal(kept, batch._new_disturbance_table(dist, 0.01, 30_000, 1))
+    assert kept[1, 1] == pytest.approx(0.2 * math.cos(math.pi / 100.0 * 0.005))
+    # a long horizon is built each time (a day at dt 0.1 s would keep 41 MB)
+    long = batch._disturbance_table(dist, 0.1, 864_000, 1)
+    assert long.shape == (1_728_001, 3)
+    assert batch._disturbance_table(dist, 0.1, 864_000, 1) is not long

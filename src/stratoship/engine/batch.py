@@ -101,9 +101,28 @@ def _disturbance_table(
     midpoint and row ``2 g + 2`` its end (the next step's start); the times are formed as
     the kernel forms them (``k dt + sub h``, ``+ h / 2``, ``+ h``). The disturbance is the
     same for every run of a batch, so it is evaluated once per batch (vectorised), not once
-    per run and stage.
+    per run and stage; and a table of at most :data:`_KEPT_TABLE_ROWS` rows is kept for the
+    next batch of the same disturbance and horizon (a tuning study, a Gymnasium environment
+    or a benchmark runs the same scenario again). The kernel only reads it.
     """
+    if 2 * n_steps * substeps + 1 <= _KEPT_TABLE_ROWS:
+        return _kept_disturbance_table(disturbance, dt, n_steps, substeps)
+    return _new_disturbance_table(disturbance, dt, n_steps, substeps)
+
+
+#: The longest disturbance table kept between batches (2.4 MB; a 24 h run at dt 0.1 s has
+#: 1,728,001 rows and is built each time).
+_KEPT_TABLE_ROWS: Final = 100_001
+
+
+def _new_disturbance_table(
+    disturbance: Disturbance, dt: float, n_steps: int, substeps: int
+) -> FloatArray:
     return np.ascontiguousarray(disturbance.force(_stage_times(dt, n_steps, substeps)))
+
+
+#: The last few short tables (keyed by the frozen, hashable disturbance and the horizon).
+_kept_disturbance_table = functools.lru_cache(maxsize=8)(_new_disturbance_table)
 
 
 def _stage_times(dt: float, n_steps: int, substeps: int) -> FloatArray:
