@@ -211,8 +211,8 @@ def allocate_lane(
         Written: the delivered ``B f`` (N, N, N m); the residual is ``tau - out_tau``.
     fixed : bool
         ``pack`` is the one ``ws`` was last called with, and its ``B`` and capacities do not
-        change between calls (a layout without fins, whose capacities depend on ``Q``): the
-        normalised effectiveness and the pseudo-inverse's elimination are then kept in
+        change between calls (a layout without fins: a fin's capacity depends on ``Q``).
+        The normalised effectiveness and the pseudo-inverse's elimination are then kept in
         ``ws`` from the first call (the same numbers, not computed again).
 
     Returns
