@@ -479,8 +479,8 @@ def core_function(name: str, L: int, args: tuple[Any, ...]) -> Callable[..., Non
 
 _announced: set[str] = set()
 _NOTICE = (
-    "stratoship: compiling the engine once (the first use of a law or lane count: up to "
-    "about half a minute); later runs load it from the cache"
+    "stratoship: compiling the engine once (the first use of a law or lane count: one to a "
+    "few minutes); later runs load it from the cache"
 )
 _noticed = False
 
