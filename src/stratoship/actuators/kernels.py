@@ -37,6 +37,32 @@ _STEP_TOL = 1e-9
 _PIVOT_TOL = 1e-11
 
 
+@njit(cache=True, inline="always")
+def _largest(K: FloatArray, m: int) -> float:  # pragma: no cover
+    """The largest ``|K[i, j]|`` of the ``m x m`` block."""
+    scale = 0.0
+    for i in range(m):
+        for j in range(m):
+            a = abs(K[i, j])
+            if a > scale:
+                scale = a
+    return scale
+
+
+@njit(cache=True, inline="always")
+def _pivot(K: FloatArray, col: int, m: int) -> tuple[int, float]:  # pragma: no cover
+    """Column ``col``'s partial pivot: the first row at or below ``col`` of the largest
+    ``|K[i, col]|``, and that value."""
+    piv = col
+    best = abs(K[col, col])
+    for i in range(col + 1, m):
+        a = abs(K[i, col])
+        if a > best:
+            best = a
+            piv = i
+    return piv, best
+
+
 @njit(cache=True)
 def _gauss(K: FloatArray, m: int, x: FloatArray, rel_tol: float) -> bool:  # pragma: no cover
     """Solve the ``m x m`` system augmented in ``K[:m, :m + 1]`` into ``x[:m]`` (in place).
@@ -44,22 +70,11 @@ def _gauss(K: FloatArray, m: int, x: FloatArray, rel_tol: float) -> bool:  # pra
     Gaussian elimination with partial pivoting. Returns False when a pivot is at most
     ``rel_tol`` times the largest entry (exactly zero for ``rel_tol = 0``).
     """
-    scale = 0.0
-    for i in range(m):
-        for j in range(m):
-            a = abs(K[i, j])
-            if a > scale:
-                scale = a
+    scale = _largest(K, m)
     if scale == 0.0:
         return m == 0
     for col in range(m):
-        piv = col
-        best = abs(K[col, col])
-        for i in range(col + 1, m):
-            a = abs(K[i, col])
-            if a > best:
-                best = a
-                piv = i
+        piv, best = _pivot(K, col, m)
         if best <= rel_tol * scale or best == 0.0:
             return False
         if piv != col:
@@ -95,22 +110,11 @@ def _eliminate3(
     for i in range(3):
         for j in range(3):
             LU[i, j] = K[i, j]
-    scale = 0.0
-    for i in range(3):
-        for j in range(3):
-            a = abs(LU[i, j])
-            if a > scale:
-                scale = a
+    scale = _largest(LU, 3)
     if scale == 0.0:
         return False
     for col in range(3):
-        p = col
-        best = abs(LU[col, col])
-        for i in range(col + 1, 3):
-            a = abs(LU[i, col])
-            if a > best:
-                best = a
-                p = i
+        p, best = _pivot(LU, col, 3)
         if best <= rel_tol * scale or best == 0.0:
             return False
         piv[col] = p
