@@ -28,6 +28,7 @@ Presets
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -958,12 +959,19 @@ def haps20_laws(mission: str) -> dict[str, ControlLaw]:
     """
     if mission not in HAPS20_MISSIONS:
         raise ValueError(f"haps20 mission must be one of {list(HAPS20_MISSIONS)}, got {mission!r}")
+    return dict(_haps20_laws(mission))
+
+
+@functools.cache
+def _haps20_laws(mission: str) -> tuple[tuple[str, ControlLaw], ...]:
+    """The gains file read and validated once per process and mission (the laws are
+    frozen; every preset of haps20 is built from them)."""
     data = tomllib.loads(HAPS20_GAINS.read_text(encoding="utf-8"))[mission]["controller"]
     where = f"{HAPS20_GAINS.name}: {mission}.controller"
-    return {
-        name: law_class(name).from_dict(section, where=f"{where}.{name}")
+    return tuple(
+        (name, law_class(name).from_dict(section, where=f"{where}.{name}"))
         for name, section in data.items()
-    }
+    )
 
 
 def _haps20(name: str, description: str, mission: str, **changes: Any) -> Scenario:
