@@ -37,6 +37,8 @@ from numba import types as nbt
 from numba.core import cpu as _nb_cpu
 from numba.core.options import TargetOptions as _TargetOptions
 
+from stratoship.engine import numba_inline
+
 if TYPE_CHECKING:
     from stratoship.control.base import ControlLaw
 
@@ -70,6 +72,10 @@ _LAW_FUNCTIONS: Final = ("init", "command", "update", "park")
 # arguments (the work array, the parameter buffer, the state) never overlap.
 if not hasattr(_nb_cpu.CPUTargetOptions, "noalias"):
     _nb_cpu.CPUTargetOptions.noalias = _TargetOptions.Mapping("noalias")
+
+# numba's inliner copies a callee's IR with one memo, not one per block: the same code, a
+# compile of the core about a fifth shorter (stratoship.engine.numba_inline)
+numba_inline.apply()
 
 
 class KernelError(ValueError):

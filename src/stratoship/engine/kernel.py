@@ -78,7 +78,6 @@ from stratoship.engine.wind_lanes import field_lanes, wind_sample_lanes
 from stratoship.model.airship import mass_matrix
 
 __all__ = [
-    "advance_group",
     "read_states",
     "run_groups_serial",
     "stepper_command",
@@ -97,235 +96,7 @@ _G_ROW = 1
 _G_NEXT_ROW = 2
 
 
-@njit(cache=True, error_model="numpy")
-def advance_group(
-    lanes: tuple[int, ...],
-    runs: IntArray,
-    k0: int,
-    k1: int,
-    x0: FloatArray,
-    eta_d: FloatArray,
-    plant: FloatArray,
-    model: Model,
-    signals: Signals,
-    grid: Grid,
-    mapping: int,
-    updates: bool,
-    law_init: LawFunction,
-    law_command: LawFunction,
-    law_update: LawFunction,
-    law_park: LawFunction,
-    V: LawState,
-    T: LawState,
-    W_keep: FloatArray,
-    S: LawState,
-    G: IntArray,
-    slots: IntArray,
-    traj: FloatArray,
-    met: FloatArray,
-    status: npt.NDArray[np.int8],
-    steps: IntArray,
-    act: Actuation,
-    scratch: ActuatorScratch,
-    AS_keep: FloatArray,
-    AF_keep: FloatArray,
-    AX_keep: FloatArray,
-    act_met: FloatArray,
-) -> None:
-    """Advance the runs ``runs`` of a batch, one per lane, over samples ``k0 .. k1``.
-
-    ``runs`` has ``L = len(lanes)`` entries. Samples ``k0 .. k1 - 1`` are simulated in full
-    (controller, log, the step to the next sample); at ``k1 = n_steps`` the last sample is
-    logged too and the runs are finished. ``k0 = 0`` starts the group. Each run's outputs
-    (its rows of ``met``, ``status``, ``steps`` and, where ``slots[run] >= 0``, of
-    ``traj[slots[run]]``) are those of the run alone, bit for bit, however the horizon is
-    cut into pieces.
-
-    With actuators (``act.on``; :mod:`stratoship.engine.actuator_lanes`) the law's force is
-    allocated at each sample, the actuator states ``AS_keep`` (and the fins' ``AF_keep``,
-    the lanes' ``AX_keep``) are carried by the RK4 with the airship, the plant feels the
-    force they deliver, ``traj`` has the actuator channels after :data:`CHANNELS` and each
-    run's actuator metrics go to ``act_met``. Without, these are not touched.
-    """
-    L = len(lanes)
-    dt = grid.dt
-    n_steps = grid.n_steps
-    substeps = grid.substeps
-    every = grid.every
-    dist_tab = signals.dist_tab
-    ref_tab = signals.ref_tab
-    tracking = signals.tracking
-    wind_on = signals.wind_on
-    wind_tab = signals.wind_tab
-    wind_full = signals.wind_full
-    turb_on = signals.turb_on
-    turb_par = signals.turb_par
-    turb_every = signals.turb_every if signals.turb_on else 1
-    wind_keys = signals.wind_keys
-    turb_rate = 1.0 / (turb_every * dt) if turb_on else 0.0
-    field_on = signals.field_on
-    fields = signals.fields
-    field_grid = signals.field_grid
-    station = signals.station
-    rho = model.rho
-    aero_kind = model.aero_kind
-    aero_c = model.aero_c
-    aero_table = model.aero_table
-    p_hat = model.p_hat
-    tau_max = model.tau_max
-    M_hat = mass_matrix(p_hat)  # the controller's model
-    K23_hat = p_hat[8] ** (2.0 / 3.0)
-    h = dt / substeps
-    tol = (grid.pos_tol, grid.pos_tol, grid.yaw_tol)
-    # a law that gives the force itself (or none) takes no feed-forward acceleration
-    feed_forward = tracking and mapping != MAP_FORCE and mapping != MAP_ZERO
-    W = W_keep.copy()  # a local array: LLVM knows it aliases nothing
-    act_on = act.on
-    AS = AS_keep.copy()
-    AF = AF_keep.copy()
-    AX = AX_keep.copy()
-    act_col = len(CHANNELS)  # where the actuator channels start in a row of the log
-    p2 = np.empty(10)  # one lane's P-square markers at a time (not W: see p_square_update)
-
-    if k0 == 0:
-        ref0 = np.empty(3)  # a run's reference at t = 0, what its law's init sees
-        for n in range(L):
-            run = runs[n]
-            init_lane(W, L, n, x0[run], plant[run], eta_d[run])
-            for i in range(3):
-                ref0[i] = ref_tab[0, i] + eta_d[run, i] if tracking else eta_d[run, i]
-            law_init(lanes, W, n, V, T, S, x0[run], ref0)
-            if act_on:
-                act_init_lane(AS, AF, AX, n, act)
-            G[n] = 1
-        G[L + _G_N_ALIVE] = L
-        G[L + _G_ROW] = 0
-        G[L + _G_NEXT_ROW] = 0 if every > 0 else -1  # a counter, not k % every
-    k_last = n_steps if k1 >= n_steps else k1 - 1
-    k = k0
-    while G[L + _G_N_ALIVE] > 0 and k <= k_last:
-        t = k * dt
-        # ---- controller: errors, the law's command, feed-forward, force, the law's update
-        errors_lanes(W, L, tracking, ref_tab, k if tracking else 0)
-        law_command(lanes, W, k, t, dt, V, T, S)
-        feed_forward_lanes(W, L, feed_forward)
-        force_lanes(W, L, mapping, M_hat, p_hat, K23_hat, rho, aero_kind, aero_c, aero_table,
-                    tau_max)  # fmt: skip
-        if updates:  # a call per sample saved for the laws without an update
-            law_update(lanes, W, k, dt, V, T, S)
-        keep_previous_lanes(W, L)
-        # ---- the wind at the sample; a turbulence sample where one is due
-        g0 = 2 * k * substeps
-        w_row = g0 if wind_full else 0
-        if field_on:
-            field_lanes(W, L, runs, t, X, U, wind_tab[w_row, 0], wind_tab[w_row, 1], fields,
-                        field_grid)  # fmt: skip
-        wind_sample_lanes(W, L, runs, k, dt, n_steps, wind_on, wind_tab[w_row, 0],
-                          wind_tab[w_row, 1], field_on, turb_on, turb_par, turb_every,
-                          wind_keys)  # fmt: skip
-        # where the step starts in its turbulence interval (0 without turbulence)
-        phase = (k % turb_every) / turb_every if turb_on else 0.0
-        # ---- actuators: the demand allocated; tau becomes the force they deliver
-        if act_on:
-            act_sample_lanes(W, L, k, dt, rho, act, scratch, AS, AF, AX)
-        # ---- first RK4 stage, shared with the log of the true f = eta_ddot - a
-        derivative_lanes(W, L, U, dist_tab[g0, 0], dist_tab[g0, 1], dist_tab[g0, 2], rho,
-                         wind_tab, w_row, wind_on, field_on, phase, turb_rate, aero_kind,
-                         aero_c, aero_table, K1)  # fmt: skip
-        # ---- online metrics
-        metrics_lanes(W, L, k, t, n_steps, dt, tol, STATION_RADII, station, p2)
-        # ---- log
-        if k == G[L + _G_NEXT_ROW]:  # every > 0: the kept samples k = 0, every, 2 every, ...
-            row_i = G[L + _G_ROW]
-            for n in range(L):
-                slot = slots[runs[n]]
-                if G[n] != 0 and slot >= 0:
-                    log_lane(W, L, n, traj, slot, row_i)
-                    if act_on:
-                        act_log_lane(act, AS, AF, AX, n, traj, slot, row_i, act_col)
-            G[L + _G_ROW] = row_i + 1
-            G[L + _G_NEXT_ROW] += every
-        if k == n_steps:
-            break
-        # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
-        for sub in range(substeps):
-            g = 2 * (k * substeps + sub)  # tau_d rows: g the step's start, g + 1 its middle
-            if sub == 0:  # k1: the derivative at the sample, already computed
-                accumulate_lanes(W, L, K1, 1.0, True)
-                stage_lanes(W, L, K1, 0.5 * h)
-                if act_on:
-                    act_rk4_lanes(L, act, AS, False, 1.0, True, 0.5 * h)
-            else:
-                if act_on:
-                    act_force_lanes(W, L, act, AS, AF, AS_T, AS_A)
-                theta = phase + sub / (substeps * turb_every) if turb_on else 0.0
-                w_row = g if wind_full else 0
-                if field_on:
-                    field_lanes(W, L, runs, t + sub * h, X, U, wind_tab[w_row, 0],
-                                wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
-                derivative_lanes(W, L, U, dist_tab[g, 0], dist_tab[g, 1], dist_tab[g, 2], rho,
-                                 wind_tab, w_row, wind_on, field_on, theta, turb_rate,
-                                 aero_kind, aero_c, aero_table, D)  # fmt: skip
-                accumulate_lanes(W, L, D, 1.0, True)
-                stage_lanes(W, L, D, 0.5 * h)
-                if act_on:
-                    act_rk4_lanes(L, act, AS, False, 1.0, True, 0.5 * h)
-            # k2, k3 at the middle, k4 at the end (one call site: a third of the code)
-            for j in range(3):
-                row = g + 1 if j < 2 else g + 2
-                frac = sub + 0.5 if j < 2 else sub + 1.0
-                theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
-                w_row = row if wind_full else 0
-                if field_on:
-                    field_lanes(W, L, runs, t + frac * h, SP, ST, wind_tab[w_row, 0],
-                                wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
-                if act_on:
-                    act_force_lanes(W, L, act, AS, AF, AS_TS, AS_AS)
-                derivative_lanes(W, L, ST, dist_tab[row, 0], dist_tab[row, 1], dist_tab[row, 2],
-                                 rho, wind_tab, w_row, wind_on, field_on, theta, turb_rate,
-                                 aero_kind, aero_c, aero_table, D)  # fmt: skip
-                accumulate_lanes(W, L, D, 2.0 if j < 2 else 1.0, False)
-                if j < 2:
-                    stage_lanes(W, L, D, 0.5 * h if j == 0 else h)
-                if act_on:
-                    act_rk4_lanes(L, act, AS, True, 2.0 if j < 2 else 1.0, False,
-                                  (0.5 * h if j == 0 else h) if j < 2 else 0.0)  # fmt: skip
-            advance_lanes(W, L, h / 6.0)
-            if act_on:
-                act_advance_lanes(L, act, AS, h / 6.0)
-        # ---- status: a run that fails stops here; its lane idles at a safe state
-        if status_lanes(W, L, grid.max_speed, grid.max_yaw_rate) > 0:
-            for n in range(L):
-                code = int(W[CODE * L + n])
-                if code == 0 or G[n] == 0:
-                    continue
-                G[n] = 0
-                G[L + _G_N_ALIVE] -= 1
-                finish_lane(W, L, n, runs[n], slots[runs[n]], code, k + 1, dt, n_steps, every,
-                            traj, met, status, steps)  # fmt: skip
-                if act_on:
-                    act_finish_lane(AX, n, runs[n], k + 1, dt, act_met)
-                park_lane(W, L, n)
-                law_park(lanes, W, n, V, T, S)
-        k += 1
-
-    if k1 >= n_steps:
-        for n in range(L):
-            if G[n] != 0:
-                finish_lane(W, L, n, runs[n], slots[runs[n]], 0, n_steps + 1, dt, n_steps,
-                            every, traj, met, status, steps)  # fmt: skip
-                if act_on:
-                    act_finish_lane(AX, n, runs[n], n_steps + 1, dt, act_met)
-                G[n] = 0
-        G[L + _G_N_ALIVE] = 0
-    W_keep[:] = W
-    if act_on:
-        AS_keep[:] = AS
-        AF_keep[:] = AF
-        AX_keep[:] = AX
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def run_groups_serial(
     lanes: tuple[int, ...],
     groups: IntArray,
@@ -360,21 +131,213 @@ def run_groups_serial(
     AX_all: FloatArray,
     act_met: FloatArray,
 ) -> None:
-    """Advance every group of runs of ``groups`` on this thread, without the GIL.
+    """Advance every group of runs of ``groups`` on this thread, without the GIL, over
+    samples ``k0 .. k1``.
 
-    ``groups`` (n_groups, L) holds the runs of each group; ``W_all`` (n_groups, width L),
-    ``S_all`` (the law's state arrays, each (n_groups, rows, L)) and ``G_all``
-    (n_groups, L + 3) their state, ``AS_all``, ``AF_all``, ``AX_all`` (n_groups, ...) their
-    actuators' (placeholders without actuators); ``scratch`` is this thread's allocation
-    workspace. A batch spreads slices of its groups over a pool of
-    threads (:mod:`stratoship.engine.batch`), each calling this.
+    ``groups`` (n_groups, L) holds the runs of each group, one per lane
+    (``L = len(lanes)``); ``W_all`` (n_groups, width L), ``S_all`` (the law's state arrays,
+    each (n_groups, rows, L)) and ``G_all`` (n_groups, L + 3) their state, ``AS_all``,
+    ``AF_all``, ``AX_all`` (n_groups, ...) their actuators' (placeholders without
+    actuators); ``scratch`` is this thread's allocation workspace. A batch spreads slices of
+    its groups over a pool of threads (:mod:`stratoship.engine.batch`), each calling this.
+
+    Samples ``k0 .. k1 - 1`` are simulated in full (controller, log, the step to the next
+    sample); at ``k1 = n_steps`` the last sample is logged too and the runs are finished.
+    ``k0 = 0`` starts the groups. Each run's outputs (its rows of ``met``, ``status``,
+    ``steps`` and, where ``slots[run] >= 0``, of ``traj[slots[run]]``) are those of the run
+    alone, bit for bit, however the horizon is cut into pieces.
+
+    With actuators (``act.on``; :mod:`stratoship.engine.actuator_lanes`) the law's force is
+    allocated at each sample, the actuator states ``AS_all`` (and the fins' ``AF_all``,
+    the lanes' ``AX_all``) are carried by the RK4 with the airship, the plant feels the
+    force they deliver, ``traj`` has the actuator channels after :data:`CHANNELS` and each
+    run's actuator metrics go to ``act_met``. Without, these are not touched.
+
+    One function, the loop over the groups around a group's steps: a group's steps in a
+    function of their own were compiled twice (alone, then again as part of this one when
+    numba linked them in: 8 s of LLVM on 2 cores), and numba cannot inline a call of more
+    than 30 arguments.
     """
-    for g in range(groups.shape[0]):
-        S = (S_all[0][g], S_all[1][g], S_all[2][g], S_all[3][g])
-        advance_group(lanes, groups[g], k0, k1, x0, eta_d, plant, model, signals, grid,
-                      mapping, updates, law_init, law_command, law_update, law_park, V, T,
-                      W_all[g], S, G_all[g], slots, traj, met, status, steps, act, scratch,
-                      AS_all[g], AF_all[g], AX_all[g], act_met)  # fmt: skip
+    L = len(lanes)
+    dt = grid.dt
+    n_steps = grid.n_steps
+    substeps = grid.substeps
+    every = grid.every
+    dist_tab = signals.dist_tab
+    ref_tab = signals.ref_tab
+    tracking = signals.tracking
+    wind_on = signals.wind_on
+    wind_tab = signals.wind_tab
+    wind_full = signals.wind_full
+    turb_on = signals.turb_on
+    turb_par = signals.turb_par
+    turb_every = signals.turb_every if signals.turb_on else 1
+    wind_keys = signals.wind_keys
+    turb_rate = 1.0 / (turb_every * dt) if turb_on else 0.0
+    field_on = signals.field_on
+    fields = signals.fields
+    field_grid = signals.field_grid
+    station = signals.station
+    rho = model.rho
+    aero_kind = model.aero_kind
+    aero_c = model.aero_c
+    aero_table = model.aero_table
+    p_hat = model.p_hat
+    tau_max = model.tau_max
+    M_hat = mass_matrix(p_hat)  # the controller's model
+    K23_hat = p_hat[8] ** (2.0 / 3.0)
+    h = dt / substeps
+    tol = (grid.pos_tol, grid.pos_tol, grid.yaw_tol)
+    # a law that gives the force itself (or none) takes no feed-forward acceleration
+    feed_forward = tracking and mapping != MAP_FORCE and mapping != MAP_ZERO
+    for i_group in range(groups.shape[0]):  # the groups one after the other
+        runs = groups[i_group]
+        S = (S_all[0][i_group], S_all[1][i_group], S_all[2][i_group], S_all[3][i_group])
+        G = G_all[i_group]
+        W = W_all[i_group].copy()  # a local array: LLVM knows it aliases nothing
+        act_on = act.on
+        AS = AS_all[i_group].copy()
+        AF = AF_all[i_group].copy()
+        AX = AX_all[i_group].copy()
+        act_col = len(CHANNELS)  # where the actuator channels start in a row of the log
+        p2 = np.empty(10)  # one lane's P-square markers at a time (not W: see p_square_update)
+
+        if k0 == 0:
+            ref0 = np.empty(3)  # a run's reference at t = 0, what its law's init sees
+            for n in range(L):
+                run = runs[n]
+                init_lane(W, L, n, x0[run], plant[run], eta_d[run])
+                for i in range(3):
+                    ref0[i] = ref_tab[0, i] + eta_d[run, i] if tracking else eta_d[run, i]
+                law_init(lanes, W, n, V, T, S, x0[run], ref0)
+                if act_on:
+                    act_init_lane(AS, AF, AX, n, act)
+                G[n] = 1
+            G[L + _G_N_ALIVE] = L
+            G[L + _G_ROW] = 0
+            G[L + _G_NEXT_ROW] = 0 if every > 0 else -1  # a counter, not k % every
+        k_last = n_steps if k1 >= n_steps else k1 - 1
+        k = k0
+        while G[L + _G_N_ALIVE] > 0 and k <= k_last:
+            t = k * dt
+            # ---- controller: errors, the law's command, feed-forward, force, the law's update
+            errors_lanes(W, L, tracking, ref_tab, k if tracking else 0)
+            law_command(lanes, W, k, t, dt, V, T, S)
+            feed_forward_lanes(W, L, feed_forward)
+            force_lanes(W, L, mapping, M_hat, p_hat, K23_hat, rho, aero_kind, aero_c, aero_table,
+                        tau_max)  # fmt: skip
+            if updates:  # a call per sample saved for the laws without an update
+                law_update(lanes, W, k, dt, V, T, S)
+            keep_previous_lanes(W, L)
+            # ---- the wind at the sample; a turbulence sample where one is due
+            g0 = 2 * k * substeps
+            w_row = g0 if wind_full else 0
+            if field_on:
+                field_lanes(W, L, runs, t, X, U, wind_tab[w_row, 0], wind_tab[w_row, 1], fields,
+                            field_grid)  # fmt: skip
+            wind_sample_lanes(W, L, runs, k, dt, n_steps, wind_on, wind_tab[w_row, 0],
+                              wind_tab[w_row, 1], field_on, turb_on, turb_par, turb_every,
+                              wind_keys)  # fmt: skip
+            # where the step starts in its turbulence interval (0 without turbulence)
+            phase = (k % turb_every) / turb_every if turb_on else 0.0
+            # ---- actuators: the demand allocated; tau becomes the force they deliver
+            if act_on:
+                act_sample_lanes(W, L, k, dt, rho, act, scratch, AS, AF, AX)
+            # ---- first RK4 stage, shared with the log of the true f = eta_ddot - a
+            derivative_lanes(W, L, U, dist_tab[g0, 0], dist_tab[g0, 1], dist_tab[g0, 2], rho,
+                             wind_tab, w_row, wind_on, field_on, phase, turb_rate, aero_kind,
+                             aero_c, aero_table, K1)  # fmt: skip
+            # ---- online metrics
+            metrics_lanes(W, L, k, t, n_steps, dt, tol, STATION_RADII, station, p2)
+            # ---- log
+            if k == G[L + _G_NEXT_ROW]:  # every > 0: the kept samples k = 0, every, 2 every, ...
+                row_i = G[L + _G_ROW]
+                for n in range(L):
+                    slot = slots[runs[n]]
+                    if G[n] != 0 and slot >= 0:
+                        log_lane(W, L, n, traj, slot, row_i)
+                        if act_on:
+                            act_log_lane(act, AS, AF, AX, n, traj, slot, row_i, act_col)
+                G[L + _G_ROW] = row_i + 1
+                G[L + _G_NEXT_ROW] += every
+            if k == n_steps:
+                break
+            # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
+            for sub in range(substeps):
+                g = 2 * (k * substeps + sub)  # tau_d rows: g the step's start, g + 1 its middle
+                if sub == 0:  # k1: the derivative at the sample, already computed
+                    accumulate_lanes(W, L, K1, 1.0, True)
+                    stage_lanes(W, L, K1, 0.5 * h)
+                    if act_on:
+                        act_rk4_lanes(L, act, AS, False, 1.0, True, 0.5 * h)
+                else:
+                    if act_on:
+                        act_force_lanes(W, L, act, AS, AF, AS_T, AS_A)
+                    theta = phase + sub / (substeps * turb_every) if turb_on else 0.0
+                    w_row = g if wind_full else 0
+                    if field_on:
+                        field_lanes(W, L, runs, t + sub * h, X, U, wind_tab[w_row, 0],
+                                    wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
+                    derivative_lanes(W, L, U, dist_tab[g, 0], dist_tab[g, 1], dist_tab[g, 2], rho,
+                                     wind_tab, w_row, wind_on, field_on, theta, turb_rate,
+                                     aero_kind, aero_c, aero_table, D)  # fmt: skip
+                    accumulate_lanes(W, L, D, 1.0, True)
+                    stage_lanes(W, L, D, 0.5 * h)
+                    if act_on:
+                        act_rk4_lanes(L, act, AS, False, 1.0, True, 0.5 * h)
+                # k2, k3 at the middle, k4 at the end (one call site: a third of the code)
+                for j in range(3):
+                    row = g + 1 if j < 2 else g + 2
+                    frac = sub + 0.5 if j < 2 else sub + 1.0
+                    theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
+                    w_row = row if wind_full else 0
+                    if field_on:
+                        field_lanes(W, L, runs, t + frac * h, SP, ST, wind_tab[w_row, 0],
+                                    wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
+                    if act_on:
+                        act_force_lanes(W, L, act, AS, AF, AS_TS, AS_AS)
+                    derivative_lanes(W, L, ST, dist_tab[row, 0], dist_tab[row, 1], dist_tab[row, 2],
+                                     rho, wind_tab, w_row, wind_on, field_on, theta, turb_rate,
+                                     aero_kind, aero_c, aero_table, D)  # fmt: skip
+                    accumulate_lanes(W, L, D, 2.0 if j < 2 else 1.0, False)
+                    if j < 2:
+                        stage_lanes(W, L, D, 0.5 * h if j == 0 else h)
+                    if act_on:
+                        act_rk4_lanes(L, act, AS, True, 2.0 if j < 2 else 1.0, False,
+                                      (0.5 * h if j == 0 else h) if j < 2 else 0.0)  # fmt: skip
+                advance_lanes(W, L, h / 6.0)
+                if act_on:
+                    act_advance_lanes(L, act, AS, h / 6.0)
+            # ---- status: a run that fails stops here; its lane idles at a safe state
+            if status_lanes(W, L, grid.max_speed, grid.max_yaw_rate) > 0:
+                for n in range(L):
+                    code = int(W[CODE * L + n])
+                    if code == 0 or G[n] == 0:
+                        continue
+                    G[n] = 0
+                    G[L + _G_N_ALIVE] -= 1
+                    finish_lane(W, L, n, runs[n], slots[runs[n]], code, k + 1, dt, n_steps, every,
+                                traj, met, status, steps)  # fmt: skip
+                    if act_on:
+                        act_finish_lane(AX, n, runs[n], k + 1, dt, act_met)
+                    park_lane(W, L, n)
+                    law_park(lanes, W, n, V, T, S)
+            k += 1
+
+        if k1 >= n_steps:
+            for n in range(L):
+                if G[n] != 0:
+                    finish_lane(W, L, n, runs[n], slots[runs[n]], 0, n_steps + 1, dt, n_steps,
+                                every, traj, met, status, steps)  # fmt: skip
+                    if act_on:
+                        act_finish_lane(AX, n, runs[n], n_steps + 1, dt, act_met)
+                    G[n] = 0
+            G[L + _G_N_ALIVE] = 0
+        W_all[i_group][:] = W
+        if act_on:
+            AS_all[i_group][:] = AS
+            AF_all[i_group][:] = AF
+            AX_all[i_group][:] = AX
 
 
 @njit(cache=True, error_model="numpy")
@@ -386,7 +349,7 @@ def stepper_init(
     """Start a controller of one lane (``lanes = (0,)``): its law's state at t = 0.
 
     ``eta_d`` is the lane's target (a fixed one) or offset (a moving reference), ``ref0``
-    the reference at t = 0, as :func:`advance_group` gives them.
+    the reference at t = 0, as :func:`run_groups_serial` gives them.
     """
     init_lane(W, 1, 0, x0, p, eta_d)
     law_init(lanes, W, 0, V, T, S, x0, ref0)
@@ -406,7 +369,7 @@ def stepper_command(
     are the heading's cos and sin as the engine carries them from step to step
     (:meth:`stratoship.engine.Batch.states`), and the force is the engine's, bit for bit;
     without, they are computed from ``psi`` here (the same force to their rounding). The
-    controller phase of :func:`advance_group`; ``ref_tab[0]`` is the moving reference at
+    controller phase of :func:`run_groups_serial`; ``ref_tab[0]`` is the moving reference at
     ``t``. Inlined into each law's own stepper (:mod:`stratoship.engine.codegen`), which
     passes the law's functions directly: a call from Python then unboxes no function values.
     """
