@@ -156,7 +156,7 @@ def simulate(
         json.dumps({k: _finite_or_none(v) for k, v in record.items()}, indent=2) + "\n"
     )
     if runs > 1:
-        write_table(batch.to_dataframe(), out / f"runs{EXTENSIONS[fmt]}", fmt)
+        write_table(batch.columns(), out / f"runs{EXTENSIONS[fmt]}", fmt)
     status = result.status.label
     typer.echo(
         f"{result.controller} on {sc.name}: run 0 {status}, settling time "

@@ -1,20 +1,29 @@
-"""Writing the float tables (a trajectory) as CSV quickly, with pandas' exact bytes.
+"""Writing tables as CSV quickly, with pandas' exact bytes, and without importing pandas.
 
 ``DataFrame.to_csv(index=False, float_format="%.17g")`` formats each value through several
 Python calls (about 1 s for the 30,001 x 31 values of a 300 s trajectory, a third of a warm
-``stratoship simulate``). :func:`write_csv` formats a row with one ``%`` operation instead,
-which gives the same text for a table of finite floats; anything else (a NaN, which pandas
-writes as an empty field, or a column that is not float) goes through pandas.
+``stratoship simulate``), and importing pandas for it took another 0.3 s.
+:func:`write_columns` writes the same text from plain columns: a table of finite floats
+with one ``%`` operation per row, a table of floats (a NaN is pandas' empty field),
+integers and plain text field by field. Anything else (a text that would need quoting,
+another type) goes through pandas. :func:`write_csv` does the same for a DataFrame.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
-__all__ = ["write_csv"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["write_columns", "write_csv"]
+
+_FLOAT = "%.17g"
+_SPECIAL = (",", '"', "\r", "\n")  # what makes pandas (the csv module) quote a field
 
 
 def write_csv(frame: pd.DataFrame, path: Path) -> None:
@@ -25,18 +34,69 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
     frame : pandas.DataFrame
     path : pathlib.Path
     """
-    values = frame.to_numpy()
-    simple = (
-        len(frame.columns) > 0
-        and all(dtype == np.float64 for dtype in frame.dtypes)
-        and all(isinstance(name, str) and "," not in name and '"' not in name
-                and "\n" not in name for name in frame.columns)
-        and bool(np.all(np.isfinite(values)))
-    )  # fmt: skip
-    if not simple:
-        frame.to_csv(path, index=False, float_format="%.17g")
+    names = list(frame.columns)
+    if len(set(names)) != len(names) or not all(isinstance(name, str) for name in names):
+        _to_csv(frame, path)
         return
-    row = ",".join(["%.17g"] * values.shape[1])
-    lines = [",".join(frame.columns)]
-    lines += [row % tuple(r) for r in values.tolist()]
+    write_columns({name: frame[name].to_numpy() for name in names}, path)
+
+
+def write_columns(columns: Mapping[str, Sequence[Any] | np.ndarray], path: Path) -> None:
+    """Write a table given as columns, with the bytes of pandas'
+    ``DataFrame(columns).to_csv(path, index=False, float_format="%.17g")``.
+
+    Parameters
+    ----------
+    columns : mapping of str to 1-D array or sequence, each of length n_rows
+        The columns in order: floats, integers or text.
+    path : pathlib.Path
+    """
+    names = list(columns)
+    arrays = [np.asarray(values) for values in columns.values()]
+    rows = len(arrays[0]) if arrays else 0
+    plain = (
+        len(names) > 0
+        and all(_plain(name) for name in names)
+        and all(a.ndim == 1 and len(a) == rows for a in arrays)
+    )
+    if plain and all(a.dtype == np.float64 for a in arrays):
+        values = np.column_stack(arrays)
+        if bool(np.all(np.isfinite(values))):  # one % per row
+            row = ",".join([_FLOAT] * len(names))
+            lines = [",".join(names)]
+            lines += [row % tuple(r) for r in values.tolist()]
+            path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+            return
+    fields = [_fields(a) for a in arrays] if plain else None
+    if fields is None or any(f is None for f in fields):
+        _to_csv(columns, path)
+        return
+    lines = [",".join(names)]
+    lines += [",".join(row) for row in zip(*fields, strict=True)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _plain(text: object) -> bool:
+    """A header or text field that pandas writes as it is (no quotes)."""
+    return isinstance(text, str) and text != "" and not any(c in text for c in _SPECIAL)
+
+
+def _fields(values: np.ndarray) -> list[str] | None:
+    """One column's fields as pandas writes them, or None where this cannot tell."""
+    kind = values.dtype.kind
+    if values.dtype == np.float64:
+        return ["" if x != x else _FLOAT % x for x in values.tolist()]  # NaN: empty
+    if kind in "iu":
+        return [str(x) for x in values.tolist()]
+    if kind in "UO":
+        items = values.tolist()
+        if all(_plain(item) for item in items):
+            return items  # type: ignore[no-any-return]
+    return None
+
+
+def _to_csv(table: pd.DataFrame | Mapping[str, Any], path: Path) -> None:
+    import pandas as pd
+
+    frame = table if isinstance(table, pd.DataFrame) else pd.DataFrame(dict(table))
+    frame.to_csv(path, index=False, float_format=_FLOAT)

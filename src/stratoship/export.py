@@ -216,14 +216,14 @@ def write_trajectory(result: SimulationResult, directory: str | Path,
         "run": result.run,
     }
     path = Path(directory) / f"trajectory{EXTENSIONS[fmt]}"
-    write_table(result.to_dataframe(), path, fmt,
+    write_table(result.columns() if fmt == "csv" else result.to_dataframe(), path, fmt,
                 units=channel_units(result.controller, result.channels), attrs=attrs,
                 dim="time", index="t")  # fmt: skip
     return path
 
 
 def write_table(
-    frame: pd.DataFrame,
+    frame: pd.DataFrame | Mapping[str, Any],
     path: str | Path,
     fmt: str,
     *,
@@ -236,8 +236,9 @@ def write_table(
 
     Parameters
     ----------
-    frame : pandas.DataFrame, shape (n_rows, n_columns)
-        The table; its index is not written.
+    frame : pandas.DataFrame, shape (n_rows, n_columns), or mapping of str to 1-D array
+        The table (a DataFrame's index is not written), or its columns in order: a CSV is
+        then written without pandas (:func:`stratoship.csv_io.write_columns`).
     path : str or pathlib.Path
         The file (its extension is not checked).
     fmt : {"csv", "parquet", "netcdf", "mat"}
@@ -267,10 +268,19 @@ def write_table(
     units = dict(units or {})
     meta = dict(attrs or {})
     if fmt == "csv":
-        from stratoship.csv_io import write_csv
+        from stratoship.csv_io import write_columns, write_csv
 
-        write_csv(frame, out)  # the bytes of to_csv(index=False, float_format="%.17g")
-    elif fmt == "parquet":
+        # the bytes of to_csv(index=False, float_format="%.17g")
+        if isinstance(frame, Mapping):
+            write_columns(frame, out)
+        else:
+            write_csv(frame, out)
+        return out
+    if isinstance(frame, Mapping):
+        import pandas as pd
+
+        frame = pd.DataFrame(dict(frame))
+    if fmt == "parquet":
         copy = frame.copy(deep=False)
         table_attrs: dict[Hashable, Any] = {key: value for key, value in meta.items()}
         table_attrs["units"] = {k: v for k, v in units.items() if k in frame.columns}

@@ -84,6 +84,12 @@ class SimulationResult:
         """True if the run completed its horizon."""
         return self.status is Status.OK
 
+    def columns(self) -> dict[str, FloatArray]:
+        """The trajectory's columns in order, each (n_rows,): ``t`` (s), then each channel's."""
+        out = {"t": self.t}
+        out.update({name: self.data[:, i] for i, name in enumerate(self.channels)})
+        return out
+
     def to_dataframe(self) -> pd.DataFrame:
         """The trajectory as a DataFrame: a column ``t`` then one column per channel."""
         import pandas as pd
@@ -223,6 +229,11 @@ class BatchResult:
         """One row per run: run, controller, status, steps, drawn parameters, metrics."""
         import pandas as pd
 
+        return pd.DataFrame(self.columns())
+
+    def columns(self) -> dict[str, Any]:
+        """:meth:`to_dataframe`'s columns in order, each of length ``len(self)``: ``run``,
+        ``controller``, ``status`` (labels), ``steps``, ``param_*``, then the metrics."""
         columns: dict[str, Any] = {
             "run": self.runs if self.runs.size else np.arange(len(self)),
             "controller": [self.controller] * len(self),
@@ -232,7 +243,7 @@ class BatchResult:
         for j, name in enumerate(PARAM_NAMES):
             columns[f"param_{name}"] = self.params[:, j]
         columns.update(self.metrics)
-        return pd.DataFrame(columns)
+        return columns
 
     def to_xarray(self) -> xr.Dataset:
         """Trajectories and metrics as an xarray Dataset over ``(run, time)`` and ``run``."""
