@@ -351,3 +351,20 @@ def test_a_short_disturbance_table_is_kept_and_equals_a_new_one() -> None:
     long = batch._disturbance_table(dist, 0.1, 864_000, 1)
     assert long.shape == (1_728_001, 3)
     assert batch._disturbance_table(dist, 0.1, 864_000, 1) is not long
+
+
+def test_runs_alone_spread_over_the_threads_keep_their_bits() -> None:
+    """Five runs alone (no lane group) of a station preset with propellers and turbulence:
+    spread over the threads (each slice its own allocation workspace) or on this thread."""
+    from stratoship.simulate import draw, simulate_draws
+
+    sc = scenario_preset("station-calm").with_changes(duration=200.0)
+    law = sc.law("pid")
+    draws = draw(sc, seed=4, stop=5)
+    spread = simulate_draws(sc, law, draws, save=Trajectories(every=10), parallel=True)
+    serial = simulate_draws(sc, law, draws, save=Trajectories(every=10), parallel=False)
+    assert spread.trajectories is not None
+    assert serial.trajectories is not None
+    assert np.array_equal(spread.trajectories, serial.trajectories, equal_nan=True)
+    for name, values in serial.metrics.items():
+        assert np.array_equal(spread.metrics[name], values, equal_nan=True), name

@@ -76,6 +76,10 @@ IntArray = npt.NDArray[np.int64]
 LANES: Final = 16
 
 
+#: Runs alone advanced by at least this many samples are spread over the threads.
+_SPREAD_ALONE: Final = 1000
+
+
 def _threads() -> int:
     """Threads a batch's lane groups spread over: numba's thread count (default: the cores;
     ``NUMBA_NUM_THREADS`` sets it)."""
@@ -410,7 +414,7 @@ class Batch:
                     _scratch(self.act, self.apack), part.AS[a:b], part.AF[a:b], part.AX[a:b],
                     self.act_met,
                 )
-                for a, b in self._slices(part)
+                for a, b in self._slices(part, k1 - k0)
             ]  # fmt: skip
             run = core_function("run_groups_serial", L, calls[0])  # compiled here, once
             if len(calls) == 1:
@@ -421,13 +425,17 @@ class Batch:
         self.k = k1
         return self
 
-    def _slices(self, part: _Part) -> list[tuple[int, int]]:
-        """The part's groups cut into slices for the threads: one slice for the runs alone
-        (few) or a serial batch; else about four slices per thread (a slice's cost varies:
-        runs that fail end early)."""
+    def _slices(self, part: _Part, samples: int) -> list[tuple[int, int]]:
+        """The part's groups cut into slices for the threads: one slice for a serial batch
+        or a single group; else about four slices per thread (a slice's cost varies: runs
+        that fail end early). The runs alone are spread too when they advance at least
+        :data:`_SPREAD_ALONE` samples (a station campaign of a few 24 h runs is nothing but
+        runs alone, and ran on one core); a few samples at a time (an environment's step)
+        stay on this thread, where a thread's hand-over would cost more than the work."""
         n = part.groups.shape[0]
         threads = _threads()
-        if not self.parallel or len(part.lanes) == 1 or n == 1 or threads == 1:
+        alone_and_short = len(part.lanes) == 1 and samples < _SPREAD_ALONE
+        if not self.parallel or alone_and_short or n == 1 or threads == 1:
             return [(0, n)]
         k = min(n, 4 * threads)
         bounds = np.linspace(0, n, k + 1).round().astype(int)
