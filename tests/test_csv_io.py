@@ -76,3 +76,11 @@ def test_writing_columns_does_not_import_pandas(tmp_path: Path) -> None:
     )  # fmt: skip
     assert out.stdout.strip() == "False"
     assert (tmp_path / "t.csv").read_text() == "run,status,x\n0,ok,1\n1,ok,\n2,ok,2.5\n"
+
+
+def test_a_frame_of_another_type_goes_through_pandas(tmp_path: Path) -> None:
+    frame = pd.DataFrame(
+        {"ok": [True, False], "when": pd.to_datetime(["2026-01-01", "2026-01-02"])}
+    )
+    write_csv(frame, tmp_path / "fast.csv")
+    assert (tmp_path / "fast.csv").read_bytes() == _pandas(frame, tmp_path / "pandas.csv")

@@ -35,10 +35,9 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
     path : pathlib.Path
     """
     names = list(frame.columns)
-    if len(set(names)) != len(names) or not all(isinstance(name, str) for name in names):
-        _to_csv(frame, path)
-        return
-    write_columns({name: frame[name].to_numpy() for name in names}, path)
+    unique = len(set(names)) == len(names) and all(isinstance(name, str) for name in names)
+    if not (unique and _write_plain({name: frame[name].to_numpy() for name in names}, path)):
+        frame.to_csv(path, index=False, float_format=_FLOAT)
 
 
 def write_columns(columns: Mapping[str, Sequence[Any] | np.ndarray], path: Path) -> None:
@@ -51,29 +50,40 @@ def write_columns(columns: Mapping[str, Sequence[Any] | np.ndarray], path: Path)
         The columns in order: floats, integers or text.
     path : pathlib.Path
     """
+    if not _write_plain(columns, path):
+        import pandas as pd
+
+        pd.DataFrame(dict(columns)).to_csv(path, index=False, float_format=_FLOAT)
+
+
+def _write_plain(columns: Mapping[str, Sequence[Any] | np.ndarray], path: Path) -> bool:
+    """Write the columns without pandas if they are plain (floats, integers, text that
+    needs no quotes, every column 1-D of one length); False, writing nothing, if not."""
     names = list(columns)
     arrays = [np.asarray(values) for values in columns.values()]
-    rows = len(arrays[0]) if arrays else 0
+    rows = arrays[0].shape[0] if arrays and arrays[0].ndim == 1 else -1
     plain = (
         len(names) > 0
         and all(_plain(name) for name in names)
-        and all(a.ndim == 1 and len(a) == rows for a in arrays)
+        and all(a.ndim == 1 and a.shape[0] == rows for a in arrays)
     )
-    if plain and all(a.dtype == np.float64 for a in arrays):
+    if not plain:
+        return False
+    if all(a.dtype == np.float64 for a in arrays):
         values = np.column_stack(arrays)
         if bool(np.all(np.isfinite(values))):  # one % per row
             row = ",".join([_FLOAT] * len(names))
             lines = [",".join(names)]
             lines += [row % tuple(r) for r in values.tolist()]
             path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-            return
-    fields = [_fields(a) for a in arrays] if plain else None
-    if fields is None or any(f is None for f in fields):
-        _to_csv(columns, path)
-        return
+            return True
+    fields = [_fields(a) for a in arrays]
+    if any(f is None for f in fields):
+        return False
     lines = [",".join(names)]
     lines += [",".join(row) for row in zip(*fields, strict=True)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return True
 
 
 def _plain(text: object) -> bool:
@@ -93,10 +103,3 @@ def _fields(values: np.ndarray) -> list[str] | None:
         if all(_plain(item) for item in items):
             return items  # type: ignore[no-any-return]
     return None
-
-
-def _to_csv(table: pd.DataFrame | Mapping[str, Any], path: Path) -> None:
-    import pandas as pd
-
-    frame = table if isinstance(table, pd.DataFrame) else pd.DataFrame(dict(table))
-    frame.to_csv(path, index=False, float_format=_FLOAT)
