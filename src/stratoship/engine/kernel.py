@@ -190,20 +190,20 @@ def run_groups_serial(
     tol = (grid.pos_tol, grid.pos_tol, grid.yaw_tol)
     # a law that gives the force itself (or none) takes no feed-forward acceleration
     feed_forward = tracking and mapping != MAP_FORCE and mapping != MAP_ZERO
+    act_on = act.on
+    act_col = len(CHANNELS)  # where the actuator channels start in a row of the log
+    p2 = np.empty(10)  # one lane's P-square markers at a time (not W: see p_square_update)
+    ref0 = np.empty(3)  # a run's reference at t = 0, what its law's init sees
     for i_group in range(groups.shape[0]):  # the groups one after the other
         runs = groups[i_group]
         S = (S_all[0][i_group], S_all[1][i_group], S_all[2][i_group], S_all[3][i_group])
         G = G_all[i_group]
         W = W_all[i_group].copy()  # a local array: LLVM knows it aliases nothing
-        act_on = act.on
         AS = AS_all[i_group].copy()
         AF = AF_all[i_group].copy()
         AX = AX_all[i_group].copy()
-        act_col = len(CHANNELS)  # where the actuator channels start in a row of the log
-        p2 = np.empty(10)  # one lane's P-square markers at a time (not W: see p_square_update)
 
         if k0 == 0:
-            ref0 = np.empty(3)  # a run's reference at t = 0, what its law's init sees
             for n in range(L):
                 run = runs[n]
                 init_lane(W, L, n, x0[run], plant[run], eta_d[run])
