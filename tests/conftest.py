@@ -128,8 +128,10 @@ class FirstUse:
 
         out = Path(tempfile.mkdtemp(prefix="stratoship-first-use-"))
         env = {k: v for k, v in os.environ.items() if k != "STRATOSHIP_COMPILE_NOTICE"}
-        core = Path(str(core_module().__file__))
-        markers = [core.with_suffix(f".run_groups_serial-{L}.compiled") for L in (1, 16)]
+        markers = [
+            Path(str(core_module(L, lean=True).__file__)).with_suffix(".run_groups_serial.compiled")
+            for L in (1, 16)
+        ]
         shared = not any(m.exists() for m in markers)
         if not shared:
             env["NUMBA_CACHE_DIR"] = str(out / "cache")
@@ -145,7 +147,14 @@ class FirstUse:
         )
         proc = subprocess.Popen([sys.executable, "-c", script], env=env)
         if shared:
-            proc.wait(timeout=900)
+            # the full cores (wind, actuators) too, at the same time, for the tests after it
+            full = [
+                subprocess.Popen([sys.executable, "-m", "stratoship.engine.precompile", "smc",
+                                  "run_groups_serial", str(L), "--full"], env=env)
+                for L in (1, 16)
+            ]  # fmt: skip
+            for p in [proc, *full]:
+                p.wait(timeout=900)
         return cls(out, env, shared)
 
     @classmethod

@@ -368,3 +368,69 @@ def test_runs_alone_spread_over_the_threads_keep_their_bits() -> None:
     assert np.array_equal(spread.trajectories, serial.trajectories, equal_nan=True)
     for name, values in serial.metrics.items():
         assert np.array_equal(spread.metrics[name], values, equal_nan=True), name
+
+
+# ----------------------------------------------------------------------------- lean core
+
+
+@pytest.mark.parametrize("runs", [1, LANES + 1])
+def test_the_lean_core_gives_the_bits_of_the_full_core(
+    runs: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A batch without wind or actuators runs in the lean core (the full one less their
+    code); sent to the full core it gives the same bits (a lane group and a run alone)."""
+    from stratoship.engine import batch
+
+    plant = np.tile(PLANT.to_array(), (runs, 1)) * np.linspace(0.95, 1.05, runs)[:, None]
+    kwargs: dict[str, Any] = {**YANG2019, "plant": plant, "duration": 4.0, "substeps": 2}
+    lean_batch = batch.start_batch(controller=FLSFTSMC(), **kwargs)
+    assert lean_batch.lean
+    lean = lean_batch.advance().result()
+    monkeypatch.setattr(batch, "LEAN_CORE", False)
+    full_batch = batch.start_batch(controller=FLSFTSMC(), **kwargs)
+    assert not full_batch.lean
+    full = full_batch.advance().result()
+    assert lean.trajectories is not None
+    assert full.trajectories is not None
+    np.testing.assert_array_equal(lean.trajectories, full.trajectories)
+    np.testing.assert_array_equal(lean.metrics, full.metrics)
+    np.testing.assert_array_equal(lean.status, full.status)
+
+
+def test_wind_actuators_or_other_aerodynamics_take_the_full_core() -> None:
+    from stratoship.engine.batch import start_batch
+
+    kwargs: dict[str, Any] = {**YANG2019, "plant": [PLANT], "duration": 0.02}
+    assert start_batch(controller=SMC(), **kwargs).lean
+    assert not start_batch(controller=SMC(), **{**kwargs, "wind": (1.0, 0.0)}).lean
+    assert not start_batch(controller=SMC(), **{**kwargs, "aero": NoAero()}).lean
+    sc = scenario_preset("station-calm")
+    propellers = start_batch(
+        plant=[sc.params], nominal=sc.params, controller=sc.law("pid"), aero=sc.aero,
+        disturbance=sc.disturbance, eta0=sc.eta0, nu0=sc.nu0, eta_d=sc.eta_d, rho=sc.rho,
+        duration=1.0, dt=sc.dt, actuators=sc.actuators,
+    )  # fmt: skip
+    assert not propellers.lean
+
+
+def test_the_lean_core_text_fixes_its_switches_and_refuses_a_changed_kernel(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from stratoship.engine import codegen
+
+    lean = codegen.core_text(16, lean=True)
+    full = codegen.core_text(16, lean=False)
+    for line, constant in codegen._LEAN_SWITCHES:
+        name = line.split("=")[0].strip()
+        assert f"    {name} = {constant}  # a lean core\n" in lean
+        assert line in full
+    assert "    L = 16  # this core's lane count\n" in lean
+    assert "L = len(lanes)" not in lean.replace("``L = len(lanes)``", "")
+    source = codegen._source
+
+    def without_act(name: str) -> str:
+        return source(name).replace("    act_on = act.on\n", "    act_on = bool(act.on)\n")
+
+    monkeypatch.setattr(codegen, "_source", without_act)
+    with pytest.raises(codegen.KernelError, match=r"kernel.py has 0 lines 'act_on = act.on'"):
+        codegen.core_text(1, lean=True)

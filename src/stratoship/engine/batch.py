@@ -62,7 +62,7 @@ from stratoship.engine.config import (
 )
 from stratoship.engine.layout import N_CORE, X
 from stratoship.guidance import FixedTarget, Reference
-from stratoship.model.aero import AeroModel
+from stratoship.model.aero import AERO_DEFAULT, AeroModel
 from stratoship.params import PARAM_NAMES, AirshipParams
 from stratoship.wind import Wind, run_keys
 
@@ -78,6 +78,12 @@ LANES: Final = 16
 
 #: Runs alone advanced by at least this many samples are spread over the threads.
 _SPREAD_ALONE: Final = 1000
+
+#: A batch with no wind, no actuators and the default aerodynamics runs in the lean core
+#: (the same code less the rest, which compiles in about half the time:
+#: :func:`stratoship.engine.codegen.core_text`);
+#: False sends every batch to the full core (a test compares the two).
+LEAN_CORE = True
 
 
 def _threads() -> int:
@@ -331,6 +337,11 @@ class Batch:
         self.actuators = actuators
         self.act = _actuation(actuators)
         self.apack = angle_pack(self.act.pack) if self.act.on else self.act.pack
+        self.lean = (
+            LEAN_CORE
+            and not (signals.wind_on or signals.turb_on or signals.field_on or self.act.on)
+            and model.aero_kind == AERO_DEFAULT
+        )
         self.channels = CHANNELS
         if actuators is not None:
             names = tuple(p.name for p in actuators.propellers)
@@ -416,7 +427,7 @@ class Batch:
                 )
                 for a, b in self._slices(part, k1 - k0)
             ]  # fmt: skip
-            run = core_function("run_groups_serial", L, calls[0])  # compiled here, once
+            run = core_function("run_groups_serial", L, calls[0], lean=self.lean)  # once
             if len(calls) == 1:
                 run(*calls[0])
             else:  # groups a..b-1 on each thread, without the GIL
@@ -447,12 +458,14 @@ class Batch:
         compile, not their sum)."""
         missing = [
             i for i, part in enumerate(self._parts)
-            if not is_compiled(self.law, "run_groups_serial", len(part.lanes))
+            if not is_compiled(self.law, "run_groups_serial", len(part.lanes), lean=self.lean)
         ]  # fmt: skip
         helpers = {}
         for i in missing[1:]:
             part = self._parts[i]
-            helper = compile_elsewhere(self.law, "run_groups_serial", len(part.lanes))
+            helper = compile_elsewhere(
+                self.law, "run_groups_serial", len(part.lanes), lean=self.lean
+            )
             if helper is not None:
                 helpers[i] = helper
         return helpers
@@ -511,7 +524,7 @@ class Batch:
         for part in self._parts:
             args = (part.lanes, part.groups, part.W, part.G, self.k > 0, self.done, self.x0,
                     self.status, out, ok)  # fmt: skip
-            core_function("read_states", len(part.lanes), args)(*args)
+            core_function("read_states", len(part.lanes), args, lean=self.lean)(*args)
         return out, ok
 
     def set_law_state(self, j: int, values: FloatArray) -> None:
@@ -538,7 +551,7 @@ class Batch:
                              f"got {values.dtype} {values.shape}")  # fmt: skip
         for part in self._parts:
             args = (part.lanes, part.groups, part.S[j], values)
-            core_function("write_law_state", len(part.lanes), args)(*args)
+            core_function("write_law_state", len(part.lanes), args, lean=self.lean)(*args)
 
     def result(self) -> BatchArrays:
         """The batch's outputs (after the last sample).

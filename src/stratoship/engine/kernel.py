@@ -75,6 +75,7 @@ from stratoship.engine.layout import CODE, K1, SP, ST, TAU, D, U, X
 from stratoship.engine.layout import C as COS
 from stratoship.engine.layout import S as SIN
 from stratoship.engine.wind_lanes import field_lanes, wind_sample_lanes
+from stratoship.model.aero import AERO_DEFAULT  # noqa: F401  (the lean core's aero_kind)
 from stratoship.model.airship import mass_matrix
 
 __all__ = [
@@ -158,7 +159,17 @@ def run_groups_serial(
     numba linked them in: 8 s of LLVM on 2 cores), and numba cannot inline a call of more
     than 30 arguments.
     """
+    # ---- the switches a generated core fixes (stratoship.engine.codegen): its lane count,
+    # and in a lean core (no wind, no actuators, the default aerodynamics) the next five are
+    # constants, so that numba leaves out the code behind them; one line each, as codegen
+    # finds them
     L = len(lanes)
+    wind_on = signals.wind_on
+    turb_on = signals.turb_on
+    field_on = signals.field_on
+    act_on = act.on
+    aero_kind = model.aero_kind
+    # ----
     dt = grid.dt
     n_steps = grid.n_steps
     substeps = grid.substeps
@@ -166,20 +177,16 @@ def run_groups_serial(
     dist_tab = signals.dist_tab
     ref_tab = signals.ref_tab
     tracking = signals.tracking
-    wind_on = signals.wind_on
     wind_tab = signals.wind_tab
     wind_full = signals.wind_full
-    turb_on = signals.turb_on
     turb_par = signals.turb_par
-    turb_every = signals.turb_every if signals.turb_on else 1
+    turb_every = signals.turb_every if turb_on else 1
     wind_keys = signals.wind_keys
     turb_rate = 1.0 / (turb_every * dt) if turb_on else 0.0
-    field_on = signals.field_on
     fields = signals.fields
     field_grid = signals.field_grid
     station = signals.station
     rho = model.rho
-    aero_kind = model.aero_kind
     aero_c = model.aero_c
     aero_table = model.aero_table
     p_hat = model.p_hat
@@ -190,7 +197,6 @@ def run_groups_serial(
     tol = (grid.pos_tol, grid.pos_tol, grid.yaw_tol)
     # a law that gives the force itself (or none) takes no feed-forward acceleration
     feed_forward = tracking and mapping != MAP_FORCE and mapping != MAP_ZERO
-    act_on = act.on
     act_col = len(CHANNELS)  # where the actuator channels start in a row of the log
     p2 = np.empty(10)  # one lane's P-square markers at a time (not W: see p_square_update)
     ref0 = np.empty(3)  # a run's reference at t = 0, what its law's init sees
@@ -265,46 +271,35 @@ def run_groups_serial(
             # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
             for sub in range(substeps):
                 g = 2 * (k * substeps + sub)  # tau_d rows: g the step's start, g + 1 its middle
-                if sub == 0:  # k1: the derivative at the sample, already computed
-                    accumulate_lanes(W, L, K1, 1.0, True)
-                    stage_lanes(W, L, K1, 0.5 * h)
+                # the four stages at one call site each (the code of one stage, not four):
+                # k1 at the step's start (the first step's is the derivative at the sample,
+                # already computed), k2 and k3 at its middle, k4 at its end
+                for j in range(4):
+                    if j > 0 or sub > 0:
+                        row = g if j == 0 else (g + 1 if j < 3 else g + 2)
+                        frac = sub if j == 0 else (sub + 0.5 if j < 3 else sub + 1.0)
+                        theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
+                        w_row = row if wind_full else 0
+                        pos = X if j == 0 else SP  # the stage's position and velocity
+                        src = U if j == 0 else ST
+                        if field_on:
+                            field_lanes(W, L, runs, t + frac * h, pos, src, wind_tab[w_row, 0],
+                                        wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
+                        if act_on:
+                            act_force_lanes(W, L, act, AS, AF, AS_T if j == 0 else AS_TS,
+                                            AS_A if j == 0 else AS_AS)  # fmt: skip
+                        derivative_lanes(W, L, src, dist_tab[row, 0], dist_tab[row, 1],
+                                         dist_tab[row, 2], rho, wind_tab, w_row, wind_on,
+                                         field_on, theta, turb_rate, aero_kind, aero_c,
+                                         aero_table, D)  # fmt: skip
+                    d = K1 if j == 0 and sub == 0 else D
+                    accumulate_lanes(W, L, d, 2.0 if j == 1 or j == 2 else 1.0, j == 0)
+                    h_next = h if j == 2 else (0.0 if j == 3 else 0.5 * h)
+                    if j < 3:
+                        stage_lanes(W, L, d, h_next)
                     if act_on:
-                        act_rk4_lanes(L, act, AS, False, 1.0, True, 0.5 * h)
-                else:
-                    if act_on:
-                        act_force_lanes(W, L, act, AS, AF, AS_T, AS_A)
-                    theta = phase + sub / (substeps * turb_every) if turb_on else 0.0
-                    w_row = g if wind_full else 0
-                    if field_on:
-                        field_lanes(W, L, runs, t + sub * h, X, U, wind_tab[w_row, 0],
-                                    wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
-                    derivative_lanes(W, L, U, dist_tab[g, 0], dist_tab[g, 1], dist_tab[g, 2], rho,
-                                     wind_tab, w_row, wind_on, field_on, theta, turb_rate,
-                                     aero_kind, aero_c, aero_table, D)  # fmt: skip
-                    accumulate_lanes(W, L, D, 1.0, True)
-                    stage_lanes(W, L, D, 0.5 * h)
-                    if act_on:
-                        act_rk4_lanes(L, act, AS, False, 1.0, True, 0.5 * h)
-                # k2, k3 at the middle, k4 at the end (one call site: a third of the code)
-                for j in range(3):
-                    row = g + 1 if j < 2 else g + 2
-                    frac = sub + 0.5 if j < 2 else sub + 1.0
-                    theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
-                    w_row = row if wind_full else 0
-                    if field_on:
-                        field_lanes(W, L, runs, t + frac * h, SP, ST, wind_tab[w_row, 0],
-                                    wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
-                    if act_on:
-                        act_force_lanes(W, L, act, AS, AF, AS_TS, AS_AS)
-                    derivative_lanes(W, L, ST, dist_tab[row, 0], dist_tab[row, 1], dist_tab[row, 2],
-                                     rho, wind_tab, w_row, wind_on, field_on, theta, turb_rate,
-                                     aero_kind, aero_c, aero_table, D)  # fmt: skip
-                    accumulate_lanes(W, L, D, 2.0 if j < 2 else 1.0, False)
-                    if j < 2:
-                        stage_lanes(W, L, D, 0.5 * h if j == 0 else h)
-                    if act_on:
-                        act_rk4_lanes(L, act, AS, True, 2.0 if j < 2 else 1.0, False,
-                                      (0.5 * h if j == 0 else h) if j < 2 else 0.0)  # fmt: skip
+                        act_rk4_lanes(L, act, AS, j > 0, 2.0 if j == 1 or j == 2 else 1.0, j == 0,
+                                      h_next)  # fmt: skip
                 advance_lanes(W, L, h / 6.0)
                 if act_on:
                     act_advance_lanes(L, act, AS, h / 6.0)

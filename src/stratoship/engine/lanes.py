@@ -225,15 +225,16 @@ def force_lanes(
         for n in range(L):
             _force_lane(W, L, n, False, False, M, p_hat, K23_hat, rho, aero_kind, aero_c,
                         aero_table, tau_max)  # fmt: skip
-    elif mapping == MAP_MODEL and L > 1 and aero_kind == AERO_DEFAULT:
-        coefficients = (aero_c[0], aero_c[1], aero_c[2], aero_c[3])  # scalars, not loads
-        for n in range(L):
-            _force_lane(W, L, n, True, True, M, p_hat, K23_hat, rho, AERO_DEFAULT, coefficients,
-                        aero_table, tau_max)  # fmt: skip
     elif mapping == MAP_MODEL:
-        for n in range(L):
-            _force_lane(W, L, n, True, True, M, p_hat, K23_hat, rho, aero_kind, aero_c,
-                        aero_table, tau_max)  # fmt: skip
+        if L > 1 and aero_kind == AERO_DEFAULT:  # (a core of fixed L keeps one of the two)
+            coefficients = (aero_c[0], aero_c[1], aero_c[2], aero_c[3])  # scalars, not loads
+            for n in range(L):
+                _force_lane(W, L, n, True, True, M, p_hat, K23_hat, rho, AERO_DEFAULT,
+                            coefficients, aero_table, tau_max)  # fmt: skip
+        else:
+            for n in range(L):
+                _force_lane(W, L, n, True, True, M, p_hat, K23_hat, rho, aero_kind, aero_c,
+                            aero_table, tau_max)  # fmt: skip
     else:  # MAP_INERTIA
         for n in range(L):
             _force_lane(W, L, n, True, False, M, p_hat, K23_hat, rho, aero_kind, aero_c,

@@ -1,10 +1,12 @@
-"""``python -m stratoship.engine.precompile LAW CORE L [--plugin FILE]``: compile one variant.
+"""``python -m stratoship.engine.precompile LAW CORE L [--full] [--plugin FILE]``: compile one
+variant.
 
 Run by :func:`stratoship.engine.codegen.compile_elsewhere` in a second process: it runs a
 one-step batch of the registered law ``LAW`` (its defaults; the compiled code depends on
 the law's class and the lane count only) through the core function ``CORE``
 (``run_groups_serial``) with ``L`` lanes, which compiles both into the kernel cache, and
-exits.
+exits. The batch is the paper's scenario, which runs in the lean core; ``--full`` gives it a
+light constant wind, which runs in the full core (the same types, so the same code).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("law")
     parser.add_argument("core", choices=["run_groups_serial"])
     parser.add_argument("lanes", type=int)
+    parser.add_argument("--full", action="store_true", help="the full core, not the lean one")
     parser.add_argument("--plugin", action="append", default=[])
     args = parser.parse_args(argv)
 
@@ -35,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     start_batch(
         plant=[sc.params] * runs, nominal=sc.params, controller=law, aero=sc.aero,
         disturbance=sc.disturbance, eta0=sc.eta0, nu0=sc.nu0, eta_d=sc.eta_d, rho=sc.rho,
-        duration=sc.dt, dt=sc.dt, parallel=False,
+        duration=sc.dt, dt=sc.dt, parallel=False, wind=(1.0, 0.0) if args.full else (0.0, 0.0),
     ).advance()  # fmt: skip
     return 0
 
