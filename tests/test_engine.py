@@ -4,6 +4,7 @@ isolation inside a batch and the online metrics on hand-checkable cases."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -385,6 +386,10 @@ def test_the_lean_core_gives_the_bits_of_the_full_core(
     kwargs: dict[str, Any] = {**YANG2019, "plant": plant, "duration": 4.0, "substeps": 2}
     lean_batch = batch.start_batch(controller=FLSFTSMC(), **kwargs)
     assert lean_batch.lean
+    if runs > LANES:  # the leftover run fills a lane group, padded with copies of it
+        assert [p.groups.tolist() for p in lean_batch._parts] == [
+            [list(range(LANES)), [LANES] * LANES]
+        ]
     lean = lean_batch.advance().result()
     monkeypatch.setattr(batch, "LEAN_CORE", False)
     full_batch = batch.start_batch(controller=FLSFTSMC(), **kwargs)
@@ -434,3 +439,47 @@ def test_the_lean_core_text_fixes_its_switches_and_refuses_a_changed_kernel(
     monkeypatch.setattr(codegen, "_source", without_act)
     with pytest.raises(codegen.KernelError, match=r"kernel.py has 0 lines 'act_on = act.on'"):
         codegen.core_text(1, lean=True)
+
+
+def test_a_first_lean_batch_compiles_its_law_elsewhere_and_one_lane_count(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A lean batch of 20 runs is one part (16 lanes): on a cold cache its core compiles in
+    this process while another compiles the law's functions; a full batch of 20 (a group
+    and four runs alone) compiles the second lane count in another process."""
+    from stratoship.engine import batch
+
+    asked: list[tuple[str | None, int, bool]] = []
+
+    def elsewhere(law: object, core: str | None, L: int, *, lean: bool = False) -> None:
+        asked.append((core, L, lean))
+
+    for name in ("is_compiled", "law_is_compiled", "core_is_compiled"):
+        monkeypatch.setattr(batch, name, lambda *a, **k: False)
+    monkeypatch.setattr(batch, "compile_elsewhere", elsewhere)
+    kwargs: dict[str, Any] = {**YANG2019, "plant": [PLANT] * 20, "duration": 0.02}
+    batch.start_batch(controller=SMC(), **kwargs)._compile_in_parallel()
+    assert asked == [(None, LANES, False)]
+    asked.clear()
+    batch.start_batch(controller=SMC(), **{**kwargs, "wind": (1.0, 0.0)})._compile_in_parallel()
+    assert asked == [("run_groups_serial", 1, False)]
+
+
+def test_precompile_of_a_law_alone_compiles_its_functions_and_no_core(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_DIR": str(tmp_path),
+        "STRATOSHIP_CACHE_DIR": str(tmp_path / "k"),
+    }
+    cmd = [sys.executable, "-m", "stratoship.engine.precompile", "none-law", "none", "1"]
+    bad = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0
+    cmd[3] = "smc"
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    markers = sorted(p.name.split(".", 1)[1] for p in (tmp_path / "k").glob("*.compiled"))
+    assert markers == ["law-1.compiled"]

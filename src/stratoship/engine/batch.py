@@ -8,7 +8,9 @@ environment that steps the airships, or a checkpointed long run: a :class:`Batch
 The runs go in groups of :data:`LANES` simulated in lockstep by one thread, the groups
 spread over the cores by a pool of threads (the compiled core releases the GIL, so one
 compiled core serves a run alone, a batch on one thread and a batch on all of them);
-leftover runs run alone (a padded group would cost a whole group's time per thread). A
+leftover runs run alone (a padded group would cost a whole group's time per thread),
+except in the lean core (no wind, no actuators: every lane vectorises), where they fill one
+more group, padded with copies of a run, so that the batch needs one lane count's code. A
 run's bits are the same in any group, alone or in any batch, on any thread.
 """
 
@@ -42,7 +44,10 @@ from stratoship.engine.codegen import (
     bound_law_functions,
     compile_elsewhere,
     core_function,
+    core_is_compiled,
+    function_types,
     is_compiled,
+    law_is_compiled,
 )
 from stratoship.engine.config import (
     ACTUATOR_METRICS,
@@ -357,11 +362,20 @@ class Batch:
         self._width = N_CORE + sum(size for _, size in type(law).blocks)
         n_full = n_runs // LANES
         runs = np.arange(n_runs, dtype=np.int64)
+        groups = runs[: n_full * LANES].reshape(n_full, LANES)
+        left = runs[n_full * LANES :]
         self._parts: list[_Part] = []
-        if n_full > 0:
-            self._parts.append(self._part(runs[: n_full * LANES].reshape(n_full, LANES)))
-        if n_runs > n_full * LANES:
-            self._parts.append(self._part(runs[n_full * LANES :].reshape(-1, 1)))
+        if n_full > 0 and left.size > 0 and self.lean:
+            # the leftover runs fill one more lane group, padded with copies of the last
+            # run: a lane's bits are those of the run alone, so a copy writes the same
+            # numbers to the same rows, and the batch needs the one lane count's code only
+            pad = np.concatenate([left, np.full(LANES - left.size, left[-1], dtype=np.int64)])
+            groups = np.vstack([groups, pad[None, :]])
+            left = left[:0]
+        if groups.shape[0] > 0:
+            self._parts.append(self._part(groups))
+        if left.size > 0:
+            self._parts.append(self._part(left.reshape(-1, 1)))
 
     def _part(self, groups: IntArray) -> _Part:
         n_groups, L = groups.shape
@@ -408,25 +422,21 @@ class Batch:
             return self
         k0 = self.k
         k1 = min(self.n_steps, k0 + int(samples))
-        helpers = self._compile_in_parallel()
+        helpers, law_helper = self._compile_in_parallel()
         for i, part in enumerate(self._parts):
             L = len(part.lanes)
             helper = helpers.get(i)
             if helper is not None:
                 helper.wait()  # it has put this part's code in the cache
+            if i == 0 and law_helper is not None:
+                # the core compiles here, typed by the law functions' types, while the
+                # other process compiles the law's functions
+                typed = self._core_args(part, 0, 1, k0, k1, tuple(function_types(L).values()))
+                core_function("run_groups_serial", L, typed, lean=self.lean)
+                law_helper.wait()
             law = bound_law_functions(self.law, L)
-            calls = [
-                (
-                    part.lanes, part.groups[a:b], k0, k1, self.x0, self.eta_d, self.plant,
-                    self.model, self.signals, self.grid, self.mapping, self.updates, *law,
-                    self.V, self.T,
-                    part.W[a:b], tuple(s[a:b] for s in part.S), part.G[a:b], self.slots,
-                    self.traj, self.met, self.status, self.steps, self.act,
-                    _scratch(self.act, self.apack), part.AS[a:b], part.AF[a:b], part.AX[a:b],
-                    self.act_met,
-                )
-                for a, b in self._slices(part, k1 - k0)
-            ]  # fmt: skip
+            calls = [self._core_args(part, a, b, k0, k1, law)
+                     for a, b in self._slices(part, k1 - k0)]  # fmt: skip
             run = core_function("run_groups_serial", L, calls[0], lean=self.lean)  # once
             if len(calls) == 1:
                 run(*calls[0])
@@ -435,6 +445,22 @@ class Batch:
                     task.result()
         self.k = k1
         return self
+
+    def _core_args(
+        self, part: _Part, a: int, b: int, k0: int, k1: int, law: tuple[Any, ...]
+    ) -> tuple[Any, ...]:
+        """The arguments of :func:`~stratoship.engine.kernel.run_groups_serial` for the
+        part's groups ``a .. b - 1`` over samples ``k0 .. k1`` (``law``: its four functions,
+        or their numba types to compile the core by)."""
+        return (
+            part.lanes, part.groups[a:b], k0, k1, self.x0, self.eta_d, self.plant,
+            self.model, self.signals, self.grid, self.mapping, self.updates, *law,
+            self.V, self.T,
+            part.W[a:b], tuple(s[a:b] for s in part.S), part.G[a:b], self.slots,
+            self.traj, self.met, self.status, self.steps, self.act,
+            _scratch(self.act, self.apack), part.AS[a:b], part.AF[a:b], part.AX[a:b],
+            self.act_met,
+        )  # fmt: skip
 
     def _slices(self, part: _Part, samples: int) -> list[tuple[int, int]]:
         """The part's groups cut into slices for the threads: one slice for a serial batch
@@ -452,23 +478,36 @@ class Batch:
         bounds = np.linspace(0, n, k + 1).round().astype(int)
         return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
-    def _compile_in_parallel(self) -> dict[int, subprocess.Popen[bytes]]:
-        """When more than one part's code is not compiled yet, the later ones compile in
-        other processes while this one compiles the first (a first use costs the longest
-        compile, not their sum)."""
+    def _compile_in_parallel(
+        self,
+    ) -> tuple[dict[int, subprocess.Popen[bytes]], subprocess.Popen[bytes] | None]:
+        """Other processes compile what this one would compile after its first piece, at
+        the same time (a first use costs the longest compile, not their sum).
+
+        When more than one part's code is not compiled yet, the later ones (the law's
+        functions and the core for their lane count) compile in other processes while this
+        one compiles the first. When only the first part's is missing, the law's functions
+        compile in another process while this one compiles the core (a batch in the lean
+        core has one part). Returns the helpers by part, and the law's helper (or None).
+        """
+        lanes = [len(part.lanes) for part in self._parts]
         missing = [
-            i for i, part in enumerate(self._parts)
-            if not is_compiled(self.law, "run_groups_serial", len(part.lanes), lean=self.lean)
+            i for i, L in enumerate(lanes)
+            if not is_compiled(self.law, "run_groups_serial", L, lean=self.lean)
         ]  # fmt: skip
         helpers = {}
         for i in missing[1:]:
-            part = self._parts[i]
-            helper = compile_elsewhere(
-                self.law, "run_groups_serial", len(part.lanes), lean=self.lean
-            )
+            helper = compile_elsewhere(self.law, "run_groups_serial", lanes[i], lean=self.lean)
             if helper is not None:
                 helpers[i] = helper
-        return helpers
+        law_helper = None
+        if (
+            missing == [0]
+            and not law_is_compiled(self.law, lanes[0])
+            and not core_is_compiled("run_groups_serial", lanes[0], lean=self.lean)
+        ):
+            law_helper = compile_elsewhere(self.law, None, lanes[0])  # fmt: skip
+        return helpers, law_helper
 
     def state(self) -> FloatArray:
         """Each run's state now, shape (n_runs, 6): ``[x, y, psi, u, v, r]``.

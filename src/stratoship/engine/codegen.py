@@ -50,9 +50,11 @@ __all__ = [
     "cache_dir",
     "compile_elsewhere",
     "core_function",
+    "core_is_compiled",
     "is_compiled",
     "kernel_sources",
     "law_functions",
+    "law_is_compiled",
     "law_stepper",
     "source_digest",
 ]
@@ -341,11 +343,21 @@ def _law_module(law: ControlLaw) -> types.ModuleType:
 def is_compiled(law: ControlLaw, core: str, L: int, *, lean: bool = False) -> bool:
     """True if the law's functions and the core's ``core`` for ``L`` lanes (``lean``: the
     lean core) are in the cache (their compile markers exist) or loaded in this process."""
-    if (type(law), L) in _LAWS and (core, L, lean) in _CORE:
+    return law_is_compiled(law, L) and core_is_compiled(core, L, lean=lean)
+
+
+def law_is_compiled(law: ControlLaw, L: int) -> bool:
+    """True if the law's functions for ``L`` lanes are in the cache or loaded."""
+    if (type(law), L) in _LAWS:
         return True
-    law_marker = Path(str(_law_module(law).__file__)).with_suffix(f".law-{L}.compiled")
-    core_marker = Path(str(core_module(L, lean).__file__)).with_suffix(f".{core}.compiled")
-    return law_marker.exists() and core_marker.exists()
+    return Path(str(_law_module(law).__file__)).with_suffix(f".law-{L}.compiled").exists()
+
+
+def core_is_compiled(core: str, L: int, *, lean: bool = False) -> bool:
+    """True if the core's function ``core`` for ``L`` lanes is in the cache or loaded."""
+    if (core, L, lean) in _CORE:
+        return True
+    return Path(str(core_module(L, lean).__file__)).with_suffix(f".{core}.compiled").exists()
 
 
 def law_stepper(law: ControlLaw) -> Any:
@@ -501,10 +513,10 @@ def core_function(
 ) -> Callable[..., None]:
     """The core's function ``name`` compiled for the types of ``args`` (``L`` lanes).
 
-    The law functions among ``args`` are typed as ``FunctionType``, so one compiled core
-    serves every law. ``lean``: the lean core (:func:`core_text`), for a batch with no wind,
-    no actuators and the default aerodynamics. Returns the compiled entry point (call it
-    with ``args``).
+    The law functions among ``args`` are typed as ``FunctionType`` (or are those types: the
+    core compiles before the law's functions exist), so one compiled core serves every law.
+    ``lean``: the lean core (:func:`core_text`), for a batch with no wind, no actuators and
+    the default aerodynamics. Returns the compiled entry point (call it with ``args``).
     """
     found = _CORE.get((name, L, lean))
     if found is not None:
@@ -519,6 +531,8 @@ def core_function(
             arg_types.append(ft[kind])
         elif isinstance(value, _BoundFunction):
             arg_types.append(nbt.FunctionType(value.signature()))
+        elif isinstance(value, nbt.FunctionType):  # a law function's type, not the function
+            arg_types.append(value)
         else:
             arg_types.append(numba.typeof(value))
     sig = tuple(arg_types)
@@ -572,16 +586,18 @@ COMPILE_NOTICE: Final = _NOTICE
 
 
 def compile_elsewhere(
-    law: ControlLaw, core: str, L: int, *, lean: bool = False
+    law: ControlLaw, core: str | None, L: int, *, lean: bool = False
 ) -> subprocess.Popen[bytes] | None:
     """Compile the law's functions and the core's ``core`` for ``L`` lanes (``lean``: the lean
-    core) in another process.
+    core; ``core`` None: the law's functions only) in another process.
 
     A batch that needs two lane counts the cache does not hold yet (a batch's full groups
     and its leftover runs: a first ``simulate --runs 100``) compiles one here and the other
     in a second process at the same time, on another core; when it gets to the second, the
-    other process has put it in the cache. Returns the process, or None if the law cannot be
-    rebuilt there (a class the registry does not know) or no process can be started.
+    other process has put it in the cache. A batch of one lane count compiles its core here
+    while another process compiles the law's functions. Returns the process, or None if the
+    law cannot be rebuilt there (a class the registry does not know) or no process can be
+    started.
     """
     from stratoship.control.registry import INPUT_LAWS, law_names, source_of
 
@@ -590,7 +606,8 @@ def compile_elsewhere(
     if not known or cls is not _registered(law.name):
         return None
     source = source_of(cls)
-    cmd = [sys.executable, "-m", "stratoship.engine.precompile", law.name, core, str(L)]
+    cmd = [sys.executable, "-m", "stratoship.engine.precompile", law.name, core or "none",
+           str(L)]  # fmt: skip
     if not lean:
         cmd.append("--full")
     if source is not None:

@@ -5,8 +5,9 @@ Run by :func:`stratoship.engine.codegen.compile_elsewhere` in a second process: 
 one-step batch of the registered law ``LAW`` (its defaults; the compiled code depends on
 the law's class and the lane count only) through the core function ``CORE``
 (``run_groups_serial``) with ``L`` lanes, which compiles both into the kernel cache, and
-exits. The batch is the paper's scenario, which runs in the lean core; ``--full`` gives it a
-light constant wind, which runs in the full core (the same types, so the same code).
+exits; ``CORE`` ``none`` compiles the law's functions only. The batch is the paper's
+scenario, which runs in the lean core; ``--full`` gives it a light constant wind, which runs
+in the full core (the same types, so the same code).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     """Compile the variant; exit status 0 once it is in the cache."""
     parser = argparse.ArgumentParser(prog="python -m stratoship.engine.precompile")
     parser.add_argument("law")
-    parser.add_argument("core", choices=["run_groups_serial"])
+    parser.add_argument("core", choices=["run_groups_serial", "none"])
     parser.add_argument("lanes", type=int)
     parser.add_argument("--full", action="store_true", help="the full core, not the lean one")
     parser.add_argument("--plugin", action="append", default=[])
@@ -26,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from stratoship.control.registry import law_class, load_plugin
     from stratoship.engine.batch import LANES, start_batch
+    from stratoship.engine.codegen import law_functions
     from stratoship.scenario import scenario_preset
 
     for path in args.plugin:
@@ -34,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     sc = scenario_preset("yang2019")
     if args.lanes not in (1, LANES):
         raise SystemExit(f"lanes must be 1 or {LANES}, got {args.lanes}")
+    if args.core == "none":  # the law's functions only
+        law_functions(law, args.lanes)
+        return 0
     runs = args.lanes
     start_batch(
         plant=[sc.params] * runs, nominal=sc.params, controller=law, aero=sc.aero,
