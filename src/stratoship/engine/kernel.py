@@ -266,68 +266,64 @@ def run_groups_serial(
                             act_log_lane(act, AS, AF, AX, n, traj, slot, row_i, act_col)
                 G[L + _G_ROW] = row_i + 1
                 G[L + _G_NEXT_ROW] += every
-            if k == n_steps:
-                break
-            # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
-            for sub in range(substeps):
-                g = 2 * (k * substeps + sub)  # tau_d rows: g the step's start, g + 1 its middle
-                # the four stages at one call site each (the code of one stage, not four):
-                # k1 at the step's start (the first step's is the derivative at the sample,
-                # already computed), k2 and k3 at its middle, k4 at its end
-                for j in range(4):
-                    if j > 0 or sub > 0:
-                        row = g if j == 0 else (g + 1 if j < 3 else g + 2)
-                        frac = sub if j == 0 else (sub + 0.5 if j < 3 else sub + 1.0)
-                        theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
-                        w_row = row if wind_full else 0
-                        pos = X if j == 0 else SP  # the stage's position and velocity
-                        src = U if j == 0 else ST
-                        if field_on:
-                            field_lanes(W, L, runs, t + frac * h, pos, src, wind_tab[w_row, 0],
-                                        wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
+            if k < n_steps:
+                # ---- plant: RK4 over [t, t + dt] with tau held; tau_d at the stage times
+                for sub in range(substeps):
+                    g = 2 * (k * substeps + sub)  # tau_d rows: g the step's start, g + 1 its middle
+                    # the four stages at one call site each (the code of one stage, not four):
+                    # k1 at the step's start (the first step's is the derivative at the sample,
+                    # already computed), k2 and k3 at its middle, k4 at its end
+                    for j in range(4):
+                        if j > 0 or sub > 0:
+                            row = g if j == 0 else (g + 1 if j < 3 else g + 2)
+                            frac = sub if j == 0 else (sub + 0.5 if j < 3 else sub + 1.0)
+                            theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
+                            w_row = row if wind_full else 0
+                            pos = X if j == 0 else SP  # the stage's position and velocity
+                            src = U if j == 0 else ST
+                            if field_on:
+                                field_lanes(W, L, runs, t + frac * h, pos, src, wind_tab[w_row, 0],
+                                            wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
+                            if act_on:
+                                act_force_lanes(W, L, act, AS, AF, AS_T if j == 0 else AS_TS,
+                                                AS_A if j == 0 else AS_AS)  # fmt: skip
+                            derivative_lanes(W, L, src, dist_tab[row, 0], dist_tab[row, 1],
+                                             dist_tab[row, 2], rho, wind_tab, w_row, wind_on,
+                                             field_on, theta, turb_rate, aero_kind, aero_c,
+                                             aero_table, D)  # fmt: skip
+                        d = K1 if j == 0 and sub == 0 else D
+                        accumulate_lanes(W, L, d, 2.0 if j == 1 or j == 2 else 1.0, j == 0)
+                        h_next = h if j == 2 else (0.0 if j == 3 else 0.5 * h)
+                        if j < 3:
+                            stage_lanes(W, L, d, h_next)
                         if act_on:
-                            act_force_lanes(W, L, act, AS, AF, AS_T if j == 0 else AS_TS,
-                                            AS_A if j == 0 else AS_AS)  # fmt: skip
-                        derivative_lanes(W, L, src, dist_tab[row, 0], dist_tab[row, 1],
-                                         dist_tab[row, 2], rho, wind_tab, w_row, wind_on,
-                                         field_on, theta, turb_rate, aero_kind, aero_c,
-                                         aero_table, D)  # fmt: skip
-                    d = K1 if j == 0 and sub == 0 else D
-                    accumulate_lanes(W, L, d, 2.0 if j == 1 or j == 2 else 1.0, j == 0)
-                    h_next = h if j == 2 else (0.0 if j == 3 else 0.5 * h)
-                    if j < 3:
-                        stage_lanes(W, L, d, h_next)
+                            act_rk4_lanes(L, act, AS, j > 0, 2.0 if j == 1 or j == 2 else 1.0,
+                                          j == 0, h_next)  # fmt: skip
+                    advance_lanes(W, L, h / 6.0)
                     if act_on:
-                        act_rk4_lanes(L, act, AS, j > 0, 2.0 if j == 1 or j == 2 else 1.0, j == 0,
-                                      h_next)  # fmt: skip
-                advance_lanes(W, L, h / 6.0)
-                if act_on:
-                    act_advance_lanes(L, act, AS, h / 6.0)
-            # ---- status: a run that fails stops here; its lane idles at a safe state
-            if status_lanes(W, L, grid.max_speed, grid.max_yaw_rate) > 0:
+                        act_advance_lanes(L, act, AS, h / 6.0)
+            # ---- status: a run that fails stops here, its lane idles at a safe state; at
+            # the horizon's end every run still flying is done (one call site for both)
+            ending = k == n_steps
+            if ending or status_lanes(W, L, grid.max_speed, grid.max_yaw_rate) > 0:
+                k_end = n_steps + 1 if ending else k + 1
                 for n in range(L):
-                    code = int(W[CODE * L + n])
-                    if code == 0 or G[n] == 0:
+                    code = 0 if ending else int(W[CODE * L + n])
+                    if G[n] == 0 or (code == 0 and not ending):
                         continue
                     G[n] = 0
                     G[L + _G_N_ALIVE] -= 1
-                    finish_lane(W, L, n, runs[n], slots[runs[n]], code, k + 1, dt, n_steps, every,
-                                traj, met, status, steps)  # fmt: skip
-                    if act_on:
-                        act_finish_lane(AX, n, runs[n], k + 1, dt, act_met)
-                    park_lane(W, L, n)
-                    law_park(lanes, W, n, V, T, S)
-            k += 1
-
-        if k1 >= n_steps:
-            for n in range(L):
-                if G[n] != 0:
-                    finish_lane(W, L, n, runs[n], slots[runs[n]], 0, n_steps + 1, dt, n_steps,
+                    finish_lane(W, L, n, runs[n], slots[runs[n]], code, k_end, dt, n_steps,
                                 every, traj, met, status, steps)  # fmt: skip
                     if act_on:
-                        act_finish_lane(AX, n, runs[n], n_steps + 1, dt, act_met)
-                    G[n] = 0
-            G[L + _G_N_ALIVE] = 0
+                        act_finish_lane(AX, n, runs[n], k_end, dt, act_met)
+                    if not ending:
+                        park_lane(W, L, n)
+                        law_park(lanes, W, n, V, T, S)
+            if ending:
+                break
+            k += 1
+
         W_all[i_group][:] = W
         if act_on:
             AS_all[i_group][:] = AS
