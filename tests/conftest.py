@@ -89,8 +89,8 @@ def assert_matches_reference(engine: FloatArray, reference: FloatArray, *, rel: 
 
 # ----------------------------------------------------------------- the first use, up front
 
-#: Its command, less the output folder: a batch of 20 (a lane group and four runs alone),
-#: so both lane counts compile, the second in a helper process.
+#: Its command, less the output folder: a batch of 20 (in the lean core, a lane group and
+#: a second one padded), whose core compiles while a helper process compiles the law.
 FIRST_USE_CMD: Final = [sys.executable, "-m", "stratoship", "simulate", "--controller", "ntsmc",
                         "--runs", "20", "--out"]  # fmt: skip
 
@@ -128,11 +128,8 @@ class FirstUse:
 
         out = Path(tempfile.mkdtemp(prefix="stratoship-first-use-"))
         env = {k: v for k, v in os.environ.items() if k != "STRATOSHIP_COMPILE_NOTICE"}
-        markers = [
-            Path(str(core_module(L, lean=True).__file__)).with_suffix(".run_groups_serial.compiled")
-            for L in (1, 16)
-        ]
-        shared = not any(m.exists() for m in markers)
+        core = Path(str(core_module(16, lean=True).__file__))
+        shared = not core.with_suffix(".run_groups_serial.compiled").exists()
         if not shared:
             env["NUMBA_CACHE_DIR"] = str(out / "cache")
             env["STRATOSHIP_CACHE_DIR"] = str(out / "cache" / "kernels")
@@ -147,11 +144,13 @@ class FirstUse:
         )
         proc = subprocess.Popen([sys.executable, "-c", script], env=env)
         if shared:
-            # the full cores (wind, actuators) too, at the same time, for the tests after it
+            # the other cores too, at the same time, for the tests after it: the full ones
+            # (wind, actuators) and the lean one for a run alone (the first use has a batch
+            # of 20, which is one padded lane group)
             full = [
                 subprocess.Popen([sys.executable, "-m", "stratoship.engine.precompile", "smc",
-                                  "run_groups_serial", str(L), "--full"], env=env)
-                for L in (1, 16)
+                                  "run_groups_serial", str(L), *extra], env=env)
+                for L, extra in ((1, ["--full"]), (16, ["--full"]), (1, []))
             ]  # fmt: skip
             for p in [proc, *full]:
                 p.wait(timeout=900)
