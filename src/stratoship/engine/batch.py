@@ -506,7 +506,7 @@ class Batch:
             and not law_is_compiled(self.law, lanes[0])
             and not core_is_compiled("run_groups_serial", lanes[0], lean=self.lean)
         ):
-            law_helper = compile_elsewhere(self.law, None, lanes[0])  # fmt: skip
+            law_helper = compile_elsewhere(self.law, None, lanes[0])
         return helpers, law_helper
 
     def state(self) -> FloatArray:
