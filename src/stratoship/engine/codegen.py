@@ -3,9 +3,9 @@
 The core (:mod:`stratoship.engine.kernel`) is generated once per lane count (a constant
 in its text) and kind, full or lean (:func:`core_text`: a lean core, for a batch with no
 wind and no actuators, leaves their code out), compiled once and shared by every control
-law; a law enters it as four compiled functions (``init``, ``command``,
-``update``, ``park``) passed as numba first-class function values (``FunctionType``), so a
-law - the user's own included - compiles only its own code. Both are written to the kernel
+law; a law enters it as four compiled functions (``init``, ``command``, ``update``,
+``park``) passed as numba first-class function values (``FunctionType``), so a law - the
+user's own included - compiles only its own code. Both are written to the kernel
 cache (:func:`cache_dir`) as modules whose names hash their text, the package's sources
 and a plugin's file, and imported from there; numba caches their compiled code next to
 them. numba's cache does not notice a change to a helper in another file that a function

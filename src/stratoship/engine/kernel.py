@@ -2,11 +2,11 @@
 
 The core is compiled once per lane count and kind (full, or lean: without the wind's and
 the actuators' code, :func:`stratoship.engine.codegen.core_text`) and shared by every
-control law: the law enters
-as four compiled functions passed as first-class function values (``law_init``,
-``law_command``, ``law_update``, ``law_park``, numba ``FunctionType``), called once per
-sample for the whole lane group (``law_update`` only for a law that ``updates``). A new law, the
-user's own included, compiles only its own code (:mod:`stratoship.engine.codegen`).
+control law: the law enters as four compiled functions passed as first-class function
+values (``law_init``, ``law_command``, ``law_update``, ``law_park``, numba
+``FunctionType``), called once per sample for the whole lane group (``law_update`` only for
+a law that ``updates``). A new law, the user's own included, compiles only its own code
+(:mod:`stratoship.engine.codegen`).
 
 Per run and per controller sample ``t_k = k dt``, k = 0..n:
 
