@@ -43,6 +43,7 @@ __all__ = [
     "N_AX",
     "N_LOG",
     "act_advance_lanes",
+    "act_copy_states",
     "act_finish_lane",
     "act_force_lanes",
     "act_init_lane",
@@ -251,17 +252,17 @@ def act_sample_lanes(
 
 @njit(cache=True, inline="always", error_model="numpy")
 def act_rk4_lanes(
-    L: int, act: Actuation, AS: FloatArray, stage: bool, weight: float, first: bool, h_next: float
+    L: int, act: Actuation, AS: FloatArray, weight: float, first: bool, h_next: float
 ) -> None:
     """One RK4 stage of the actuator states (A1)-(A2), with the plant's.
 
-    The derivative at the states (``stage`` False: the step's first stage) or at the
-    stage's values; ``first``: the sums start with it, else they add ``weight`` times it;
-    ``h_next > 0``: the next stage's values ``state + h_next * derivative``.
+    The derivative at the stage's values (the step's first stage: the states, copied there
+    by :func:`act_copy_states`); ``first``: the sums start with it, else they add ``weight``
+    times it; ``h_next > 0``: the next stage's values ``state + h_next * derivative``.
     """
     dyn = act.dyn
-    src_T = AS_TS if stage else AS_T
-    src_A = AS_AS if stage else AS_A
+    src_T = AS_TS
+    src_A = AS_AS
     for i in range(act.prop.shape[1]):
         tau_T = dyn.tau_T[i]
         rate = dyn.rate[i]
@@ -279,6 +280,16 @@ def act_rk4_lanes(
             if h_next > 0.0:
                 AS[AS_TS, i, n] = AS[AS_T, i, n] + h_next * dT
                 AS[AS_AS, i, n] = AS[AS_A, i, n] + h_next * dA
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def act_copy_states(L: int, act: Actuation, AS: FloatArray) -> None:
+    """The RK4 step's first stage is the actuator states themselves: ``AS_TS, AS_AS = AS_T,
+    AS_A`` (every stage then reads the stage rows, at constant places)."""
+    for i in range(act.prop.shape[1]):
+        for n in range(L):
+            AS[AS_TS, i, n] = AS[AS_T, i, n]
+            AS[AS_AS, i, n] = AS[AS_A, i, n]
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -36,11 +36,10 @@ from numba import njit
 
 from stratoship.control.base import MAP_FORCE, MAP_ZERO
 from stratoship.engine.actuator_lanes import (
-    AS_A,
     AS_AS,
-    AS_T,
     AS_TS,
     act_advance_lanes,
+    act_copy_states,
     act_finish_lane,
     act_force_lanes,
     act_init_lane,
@@ -60,6 +59,7 @@ from stratoship.engine.config import (
 from stratoship.engine.lanes import (
     accumulate_lanes,
     advance_lanes,
+    copy_lanes,
     derivative_lanes,
     errors_lanes,
     feed_forward_lanes,
@@ -274,33 +274,38 @@ def run_groups_serial(
                     g = 2 * (k * substeps + sub)  # tau_d rows: g the step's start, g + 1 its middle
                     # the four stages at one call site each (the code of one stage, not four):
                     # k1 at the step's start (the first step's is the derivative at the sample,
-                    # already computed), k2 and k3 at its middle, k4 at its end
+                    # already computed), k2 and k3 at its middle, k4 at its end. Every stage
+                    # reads its state from the stage's block and its derivative from D (k1's
+                    # copied there): blocks at constant places, so that the loops vectorise
                     for j in range(4):
+                        if j == 0 and sub == 0:
+                            copy_lanes(W, L, K1, D, 6)
+                        elif j == 0:  # the stage is the state itself
+                            copy_lanes(W, L, U, ST, 5)  # u, v, r, cos psi, sin psi
+                            copy_lanes(W, L, X, SP, 2)
+                        if j == 0 and act_on:
+                            act_copy_states(L, act, AS)
                         if j > 0 or sub > 0:
                             row = g if j == 0 else (g + 1 if j < 3 else g + 2)
                             frac = sub if j == 0 else (sub + 0.5 if j < 3 else sub + 1.0)
                             theta = phase + frac / (substeps * turb_every) if turb_on else 0.0
                             w_row = row if wind_full else 0
-                            pos = X if j == 0 else SP  # the stage's position and velocity
-                            src = U if j == 0 else ST
                             if field_on:
-                                field_lanes(W, L, runs, t + frac * h, pos, src, wind_tab[w_row, 0],
+                                field_lanes(W, L, runs, t + frac * h, SP, ST, wind_tab[w_row, 0],
                                             wind_tab[w_row, 1], fields, field_grid)  # fmt: skip
                             if act_on:
-                                act_force_lanes(W, L, act, AS, AF, AS_T if j == 0 else AS_TS,
-                                                AS_A if j == 0 else AS_AS)  # fmt: skip
-                            derivative_lanes(W, L, src, dist_tab[row, 0], dist_tab[row, 1],
+                                act_force_lanes(W, L, act, AS, AF, AS_TS, AS_AS)
+                            derivative_lanes(W, L, ST, dist_tab[row, 0], dist_tab[row, 1],
                                              dist_tab[row, 2], rho, wind_tab, w_row, wind_on,
                                              field_on, theta, turb_rate, aero_kind, aero_c,
                                              aero_table, D)  # fmt: skip
-                        d = K1 if j == 0 and sub == 0 else D
-                        accumulate_lanes(W, L, d, 2.0 if j == 1 or j == 2 else 1.0, j == 0)
+                        accumulate_lanes(W, L, D, 2.0 if j == 1 or j == 2 else 1.0, j == 0)
                         h_next = h if j == 2 else (0.0 if j == 3 else 0.5 * h)
                         if j < 3:
-                            stage_lanes(W, L, d, h_next)
+                            stage_lanes(W, L, D, h_next)
                         if act_on:
-                            act_rk4_lanes(L, act, AS, j > 0, 2.0 if j == 1 or j == 2 else 1.0,
-                                          j == 0, h_next)  # fmt: skip
+                            act_rk4_lanes(L, act, AS, 2.0 if j == 1 or j == 2 else 1.0, j == 0,
+                                          h_next)  # fmt: skip
                     advance_lanes(W, L, h / 6.0)
                     if act_on:
                         act_advance_lanes(L, act, AS, h / 6.0)

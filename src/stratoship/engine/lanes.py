@@ -97,6 +97,7 @@ from stratoship.model.kinematics import (
 __all__ = [
     "accumulate_lanes",
     "advance_lanes",
+    "copy_lanes",
     "derivative_lanes",
     "errors_lanes",
     "feed_forward_lanes",
@@ -716,6 +717,16 @@ def rotate_lanes(W: FloatArray, L: int, dst: int) -> None:
         delta = W[DELTA * L + n]
         if not abs(delta) < ROTATE_TAYLOR_MAX:
             W[dst * L + n], W[(dst + 1) * L + n] = rotate_small(W[C * L + n], W[S * L + n], delta)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def copy_lanes(W: FloatArray, L: int, src: int, dst: int, size: int) -> None:
+    """``W[dst .. dst + size] = W[src .. src + size]`` for every lane (so that the functions
+    after it read a block at a constant place: LLVM vectorises a loop whose reads and
+    writes it can tell apart, not one whose source is known at run time only)."""
+    for j in range(size):
+        for n in range(L):
+            W[(dst + j) * L + n] = W[(src + j) * L + n]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
