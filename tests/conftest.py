@@ -149,7 +149,8 @@ class FirstUse:
             # of 20, which is one padded lane group)
             full = [
                 subprocess.Popen([sys.executable, "-m", "stratoship.engine.precompile", "smc",
-                                  "run_groups_serial", str(L), *extra], env=env)
+                                  "run_groups_serial", str(L), *extra], env=env,
+                                 stderr=subprocess.DEVNULL)
                 for L, extra in ((1, ["--full"]), (16, ["--full"]), (1, []))
             ]  # fmt: skip
             for p in [proc, *full]:

@@ -470,6 +470,8 @@ def test_precompile_of_a_law_alone_compiles_its_functions_and_no_core(tmp_path: 
     import subprocess
     import sys
 
+    from stratoship.control.registry import law_names
+
     env = {
         **os.environ,
         "NUMBA_CACHE_DIR": str(tmp_path),
@@ -478,6 +480,9 @@ def test_precompile_of_a_law_alone_compiles_its_functions_and_no_core(tmp_path: 
     cmd = [sys.executable, "-m", "stratoship.engine.precompile", "none-law", "none", "1"]
     bad = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0
+    assert bad.stderr.strip().splitlines() == [
+        "precompile: no control law 'none-law'; laws are " + str(law_names())
+    ]
     cmd[3] = "smc"
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

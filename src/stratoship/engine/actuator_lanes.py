@@ -261,16 +261,14 @@ def act_rk4_lanes(
     times it; ``h_next > 0``: the next stage's values ``state + h_next * derivative``.
     """
     dyn = act.dyn
-    src_T = AS_TS
-    src_A = AS_AS
     for i in range(act.prop.shape[1]):
         tau_T = dyn.tau_T[i]
         rate = dyn.rate[i]
         tau_a = dyn.tau_alpha[i]
         slew = dyn.slew[i]
         for n in range(L):
-            dT = _clip((AS[AS_TC, i, n] - AS[src_T, i, n]) / tau_T, -rate, rate)
-            dA = _clip((AS[AS_AC, i, n] - AS[src_A, i, n]) / tau_a, -slew, slew)
+            dT = _clip((AS[AS_TC, i, n] - AS[AS_TS, i, n]) / tau_T, -rate, rate)
+            dA = _clip((AS[AS_AC, i, n] - AS[AS_AS, i, n]) / tau_a, -slew, slew)
             if first:
                 AS[AS_TK, i, n] = dT
                 AS[AS_AK, i, n] = dA

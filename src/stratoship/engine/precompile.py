@@ -32,7 +32,10 @@ def main(argv: list[str] | None = None) -> int:
 
     for path in args.plugin:
         load_plugin(path)
-    law = law_class(args.law)()
+    try:
+        law = law_class(args.law)()
+    except KeyError as exc:
+        raise SystemExit(f"precompile: {exc.args[0]}") from None
     sc = scenario_preset("yang2019")
     if args.lanes not in (1, LANES):
         raise SystemExit(f"lanes must be 1 or {LANES}, got {args.lanes}")
