@@ -226,9 +226,15 @@ class AllocationWorkspace(NamedTuple):
         below it, the multipliers of each column.
     piv : numpy.ndarray of int64, shape (3,)
         The row each column's pivot came from.
-    ready : numpy.ndarray of int64, shape (2,)
-        ``[1, ok]`` once a layout whose ``A`` never changes (no fins) has its elimination
-        kept here (``ok``: it had no zero pivot); ``[0, 0]`` before.
+    ready : numpy.ndarray of int64, shape (3,)
+        ``ready[:2]``: ``[1, ok]`` once a layout whose ``A`` never changes (no fins) has its
+        elimination kept here (``ok``: it had no zero pivot); ``[0, 0]`` before.
+        ``ready[2]``: 1 once ``enabled`` is known to hold every constraint for good (a pack
+        with no constraint tied to a lobe, which is every pack without a reversible vectored
+        propeller), 2 once the pack is known to have lobes (``enabled`` chosen per call), 0
+        before the first call.
+
+    A workspace serves the pack it was made for (:func:`allocation_workspace`).
     """
 
     A: FloatArray
@@ -602,7 +608,7 @@ def allocation_workspace(pack: AllocationPack) -> AllocationWorkspace:
         lobe=np.zeros(pack.act_kind.shape[0], dtype=np.int64),
         LU=np.zeros((3, 3)),
         piv=np.zeros(3, dtype=np.int64),
-        ready=np.zeros(2, dtype=np.int64),
+        ready=np.zeros(3, dtype=np.int64),
     )
 
 

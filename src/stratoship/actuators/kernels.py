@@ -5,11 +5,17 @@
 :class:`~stratoship.actuators.allocation.AllocationWorkspace` built once (nothing is
 allocated inside), writing the commands into the caller's arrays. The tests hold it equal
 to the NumPy reference :func:`stratoship.actuators.allocation.allocate`.
+
+Every function here is compiled without numba's reference counting (``_nrt=False``): they
+allocate nothing, and a call would otherwise increment and decrement, atomically, every
+array of the pack and the workspace it is passed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, Literal, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -17,7 +23,19 @@ from numba import njit
 
 from stratoship.actuators.allocation import AllocationPack, AllocationWorkspace
 
-__all__ = ["allocate_lane"]
+__all__ = ["allocate_lane", "borrowed"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: numba's ``_nrt=False``: no reference counting (a keyword numba's type stubs do not list).
+_NO_NRT: dict[str, Any] = {"_nrt": False}
+
+
+def borrowed(error_model: Literal["python", "numpy"] = "python") -> Callable[[F], F]:
+    """``njit(cache=True, error_model=...)`` without reference counting, for compiled
+    functions that allocate nothing (the module doc)."""
+    return cast("Callable[[F], F]", njit(cache=True, error_model=error_model, **_NO_NRT))
+
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -63,7 +81,7 @@ def _pivot(K: FloatArray, col: int, m: int) -> tuple[int, float]:  # pragma: no 
     return piv, best
 
 
-@njit(cache=True)
+@borrowed()
 def _gauss(K: FloatArray, m: int, x: FloatArray, rel_tol: float) -> bool:  # pragma: no cover
     """Solve the ``m x m`` system augmented in ``K[:m, :m + 1]`` into ``x[:m]`` (in place).
 
@@ -96,7 +114,7 @@ def _gauss(K: FloatArray, m: int, x: FloatArray, rel_tol: float) -> bool:  # pra
     return True
 
 
-@njit(cache=True)
+@borrowed()
 def _eliminate3(
     K: FloatArray, LU: FloatArray, piv: IntArray, rel_tol: float
 ) -> bool:  # pragma: no cover
@@ -133,7 +151,7 @@ def _eliminate3(
     return True
 
 
-@njit(cache=True)
+@borrowed()
 def _replay3(LU: FloatArray, piv: IntArray, r0: float, r1: float, r2: float,
              x: FloatArray) -> None:  # pragma: no cover  # fmt: skip
     """:func:`_gauss`'s work on the right-hand side ``[r0, r1, r2]``, from
@@ -158,13 +176,13 @@ def _replay3(LU: FloatArray, piv: IntArray, r0: float, r1: float, r2: float,
         x[i] = acc / LU[i, i]
 
 
-@njit(cache=True)
+@borrowed()
 def _con_dot(pack: AllocationPack, k: int, v: FloatArray) -> float:  # pragma: no cover
     out: float = pack.con_g1[k] * v[pack.con_j1[k]] + pack.con_g2[k] * v[pack.con_j2[k]]
     return out
 
 
-@njit(cache=True)
+@borrowed()
 def _feasible(
     pack: AllocationPack, ws: AllocationWorkspace, v: FloatArray
 ) -> bool:  # pragma: no cover
@@ -174,7 +192,7 @@ def _feasible(
     return True
 
 
-@njit(cache=True)
+@borrowed()
 def allocate_lane(
     pack: AllocationPack,
     ws: AllocationWorkspace,
@@ -261,16 +279,25 @@ def allocate_lane(
             c = pack.act_centre[i]
             if phi[j] * math.cos(c) + phi[j + 1] * math.sin(c) < 0.0:
                 ws.lobe[i] = _REVERSE
-    for k in range(n_con):
-        lk = pack.con_lobe[k]
-        ws.enabled[k] = 1 if (lk == _ALWAYS or lk == ws.lobe[pack.con_owner[k]]) else 0
-        ws.in_set[k] = 0
+    if ready[2] == 0:  # the first call: does any constraint depend on a lobe?
+        ready[2] = 1
+        for k in range(n_con):
+            if pack.con_lobe[k] != _ALWAYS:
+                ready[2] = 2
+        for k in range(n_con):
+            ws.enabled[k] = 1
+    if ready[2] == 2:  # else every constraint is enabled, as the first call set
+        for k in range(n_con):
+            lk = pack.con_lobe[k]
+            ws.enabled[k] = 1 if (lk == _ALWAYS or lk == ws.lobe[pack.con_owner[k]]) else 0
 
     status = _SATURATED
     if have_phi0 and _feasible(pack, ws, phi):
         status = _EXACT
     else:
         # 2. WLS by a primal active set from phi = 0
+        for k in range(n_con):
+            ws.in_set[k] = 0
         gamma = pack.gamma
         for i in range(n):
             for j in range(n):

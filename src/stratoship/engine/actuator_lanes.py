@@ -32,7 +32,7 @@ import numpy.typing as npt
 from numba import njit
 
 from stratoship.actuators.dynamics import lag_rate_step_scalar
-from stratoship.actuators.kernels import allocate_lane
+from stratoship.actuators.kernels import allocate_lane, borrowed
 from stratoship.actuators.power import DAY_S, J_PER_KWH, ideal_power_scalar
 from stratoship.engine.config import ACTUATOR_CHANNELS, Actuation, ActuatorScratch
 from stratoship.engine.layout import AIRSPEED, TAU, WIND_NOW, C, R, S, U, V
@@ -140,7 +140,7 @@ def act_force_lanes(
         W[(TAU + 2) * L + n] = N
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@borrowed("numpy")
 def act_sample_lanes(
     W: FloatArray,
     L: int,
@@ -163,6 +163,12 @@ def act_sample_lanes(
     advance speeds (:mod:`stratoship.actuators.power`) and the online metrics (samples
     saturated, peak thrust fraction, energy by the trapezoidal rule, peak power) are
     updated.
+
+    Compiled on its own, once per sample, without numba's reference counting
+    (``_nrt=False``: nothing here allocates), and so is the allocation it calls. Inlined in
+    the core, every array taken from ``act`` and ``scratch`` and passed on to the allocation
+    was incremented and decremented atomically at every lane's call: about 40 of them, half
+    of a 24 h run's time.
     """
     pack = act.pack
     apack = scratch.apack
@@ -235,19 +241,37 @@ def act_sample_lanes(
         r = W[R * L + n]
         P = 0.0
         peak = AX[AX_PEAK_FRAC, n]
+        # with the force the propellers deliver from their states (act_force_lanes' sums,
+        # in its order, sharing the angles' cos and sin)
+        X = 0.0
+        Y = 0.0
+        N = 0.0
         for i in range(n_prop):
             T = AS[AS_T, i, n]
             a = AS[AS_A, i, n]
-            V_a = (u_r - prop[1, i] * r) * math.cos(a) + (v_r + prop[0, i] * r) * math.sin(a)
+            c_a = math.cos(a)
+            s_a = math.sin(a)
+            V_a = (u_r - prop[1, i] * r) * c_a + (v_r + prop[0, i] * r) * s_a
             P += ideal_power_scalar(T, V_a, rho, prop[2, i]) / prop[3, i]
             frac = abs(T) / dyn.T_max[i]
             peak = frac if frac > peak else peak
+            f_x = T * c_a
+            f_y = T * s_a
+            X += f_x
+            Y += f_y
+            N += prop[0, i] * f_y - prop[1, i] * f_x
+        for j in range(n_fin):
+            F = AF[AF_FORCE, j, n]
+            Y += F
+            N += fin[0, j] * F
+        W[TAU * L + n] = X
+        W[(TAU + 1) * L + n] = Y
+        W[(TAU + 2) * L + n] = N
         AX[AX_PEAK_FRAC, n] = peak
         if k > 0:
             AX[AX_ENERGY, n] += 0.5 * (AX[AX_POWER, n] + P) * dt
         AX[AX_POWER, n] = P
         AX[AX_PEAK_POWER, n] = P if AX[AX_PEAK_POWER, n] < P else AX[AX_PEAK_POWER, n]
-    act_force_lanes(W, L, act, AS, AF, AS_T, AS_A)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
