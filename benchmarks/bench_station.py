@@ -8,9 +8,11 @@ repository, its venv active).
   without the propellers (the law's force straight to the hull), to show what the
   actuator path costs.
 * **The default study** (``stratoship study station-keeping``: 100 runs, every law, the
-  three station presets): its time estimated from a batch of 16 runs of each law and
-  preset over ``--hours`` (default 1 h of the day, all cores), against the target of
-  10 minutes. ``station-ble`` needs the ``ble`` extra; without it, it is left out and said.
+  three station presets): its time estimated from a batch of ``--sample-runs`` runs of
+  each law and preset over ``--hours`` (default 32 runs, two lane groups of 16 so that
+  both cores of this machine work as in the study, over the first 1 h of the day), against
+  the target of 10 minutes. Each law is compiled or loaded at 16 lanes before it is
+  timed. ``station-ble`` needs the ``ble`` extra; without it, it is left out and said.
 
 The ratios are time / target: above 1 the target is missed by that factor.
 """
@@ -43,6 +45,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--hours", type=float, default=1.0, help="horizon of the study sample")
     parser.add_argument("--laws", default=",".join(laws_all), help="comma-separated laws")
+    parser.add_argument("--sample-runs", type=int, default=32, help="runs of the study sample")
     args = parser.parse_args()
     laws = [n.strip() for n in args.laws.split(",") if n.strip()]
     print(f"{os.cpu_count()} cores; targets: 24 h run <= {RUN_TARGET_S} s, "
@@ -62,23 +65,24 @@ def main() -> None:
               f"{without:5.2f} s")  # fmt: skip
 
     print(f"\nthe default study ({STUDY_RUNS} runs x {len(laws)} laws x 3 presets), "
-          f"estimated from 16 runs of {args.hours:g} h each:")  # fmt: skip
+          f"estimated from {args.sample_runs} runs of {args.hours:g} h each:")  # fmt: skip
     total = 0.0
     for name in PRESETS:
         try:
             sc = scenario_preset(name)
             sc = sc.with_changes(duration=args.hours * 3600.0)
-            simulate(sc.with_changes(duration=10.0), controller=laws[0], runs=16,
-                     save=MetricsOnly())  # fmt: skip
+            for law in laws:  # compile or load each law at 16 lanes, outside the timing
+                simulate(sc.with_changes(duration=10.0), controller=law, runs=16,
+                         save=MetricsOnly())  # fmt: skip
         except Exception as exc:  # the ble extra missing
             print(f"  {name}: left out ({type(exc).__name__}: {exc})")
             continue
         seconds = 0.0
         for law in laws:
-            seconds += _seconds(sc, law, 16)
-        scaled = seconds * (STUDY_RUNS / 16) * (24.0 / args.hours)
+            seconds += _seconds(sc, law, args.sample_runs)
+        scaled = seconds * (STUDY_RUNS / args.sample_runs) * (24.0 / args.hours)
         total += scaled
-        print(f"  {name:14s} {seconds:6.1f} s for 16 runs x {len(laws)} laws -> "
+        print(f"  {name:14s} {seconds:6.1f} s for {args.sample_runs} runs x {len(laws)} laws -> "
               f"{scaled / 60:6.1f} min at 100 runs of 24 h")  # fmt: skip
     print(f"  estimated study: {total / 60:.1f} min ({total / STUDY_TARGET_S:.1f} x the target)")
 

@@ -213,7 +213,8 @@ def _lane(
 
 def test_a_kept_elimination_gives_the_same_bits() -> None:
     # a layout without fins: with ``fixed`` the workspace keeps A and the pseudo-inverse's
-    # elimination from the first call; every later call must equal a fresh one to the bit
+    # elimination from the first call, and every workspace its enabled mask where no
+    # constraint has a lobe; every later call must equal a fresh one to the bit
     rng = np.random.default_rng(8)
     for _ in range(20):
         layout = _random_layout(rng, vectored=bool(rng.random() < 0.7), fins=False)
@@ -231,6 +232,9 @@ def test_a_kept_elimination_gives_the_same_bits() -> None:
                                        fixed)  # fmt: skip
                 outs.append((status, *arrays))
             assert kept.ready[0] == 1
+            # the enabled mask: kept for good without lobes, chosen per call with them
+            lobed = bool(np.any(pack.con_lobe != 0))
+            assert kept.ready[2] == (2 if lobed else 1)
             assert outs[0][0] == outs[1][0]
             for a, b in zip(outs[0][1:], outs[1][1:], strict=True):
                 assert np.array_equal(a, b)
