@@ -13,6 +13,16 @@ text, byte for byte; JSON re-serialised with sorted keys), so a result that was 
 its bits and a new one does not count. Runs in a wind change on purpose (added mass on the
 air-relative acceleration): their hashes are those of the code that made that change
 (:data:`WIND_CHANGED`; docs/wind.md gives the size of the change).
+
+**The CPU.** numpy dispatches its array ``power`` (and ``cbrt``) by the CPU: a build with
+AVX-512 uses numpy's own routines, others the C library's, and the last bits differ. The
+hashes first stored came from a machine of the first kind; on an AMD EPYC with AVX2, the
+code of 2db8554 itself wrote other bits in the files that hold NTSMC's and FLS-FTSMC's
+finite-time predictions (runs.csv, metrics.json, the campaign's runs), and only there.
+Those predictions are now computed with the C library's ``pow`` per value (the engine's own
+powers already were), whatever numpy does, and the stored hashes are those the code of
+2db8554 (and, for the wind's runs, of the wind's commit 48a58ad) writes on a machine where
+numpy's power is the C library's: the bits the code gives now on any CPU.
 """
 
 from __future__ import annotations

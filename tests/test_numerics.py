@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import numpy.typing as npt
@@ -68,24 +69,40 @@ def _int_power_all(
         out[i] = int_power(y[i], n[i])
 
 
-def test_cbrt_normal_is_within_one_ulp_of_numpy_over_the_normal_range() -> None:
-    """Log-uniform over every binade, dense in [1, 8), the extremes and exact cubes."""
+def _cube_residual(y: float, x: float) -> Fraction:
+    """``(y^3 - x) / (3 x)``, exactly: ``y``'s relative error as the cube root of ``x`` (to
+    first order; the second-order term is about its square, below 1e-31)."""
+    Y, X = Fraction(y), Fraction(x)
+    return (Y * Y * Y - X) / (3 * X)
+
+
+def test_cbrt_normal_is_within_one_ulp_of_the_exact_root_over_the_normal_range() -> None:
+    """Log-uniform over every binade, dense in [1, 8), the extremes and exact cubes, against
+    the exact root (rational arithmetic), not numpy's ``cbrt``: numpy's is the C library's
+    on a CPU without its AVX-512 build (2.5 eps off here, an AMD EPYC with AVX2)."""
     rng = np.random.default_rng(5)
     tiny = float(np.finfo(np.float64).tiny)
     huge = float(np.finfo(np.float64).max)
     x = np.concatenate(
         [
-            10.0 ** rng.uniform(-307.6, 308.2, 400_000),
-            rng.uniform(1.0, 8.0, 100_000),
+            10.0 ** rng.uniform(-307.6, 308.2, 16_000),
+            rng.uniform(1.0, 8.0, 8_000),
             [tiny, 2.0 * tiny, huge, np.nextafter(huge, 0.0), 1.0, 8.0, 27.0, 1e300, 1e-300],
         ]
     )
     got = np.empty_like(x)
     _cbrt_all(x, got)
-    ref = np.cbrt(x)
-    rel = np.abs(got - ref) / ref
-    assert rel.max() <= 1.01 * EPS  # measured: 1.0002 eps at most
-    assert np.mean(got == ref) > 0.85  # most are the correctly rounded root itself
+    worst = 0.0
+    nearest = 0
+    for y, xv in zip(got.tolist(), x.tolist(), strict=True):
+        r = _cube_residual(y, xv)
+        worst = max(worst, abs(float(r)))
+        # the float nearest the root makes the smallest |y^3 - x| of it and its neighbours
+        below = _cube_residual(math.nextafter(y, 0.0), xv)
+        above = _cube_residual(math.nextafter(y, math.inf), xv)
+        nearest += abs(r) <= abs(below) and abs(r) <= abs(above)
+    assert worst <= 1.01 * EPS, worst / EPS  # measured: 0.66 eps at most
+    assert nearest / x.size > 0.85  # most are the correctly rounded root itself
     assert got[-5:-2].tolist() == [1.0, 2.0, 3.0]  # exact cubes stay exact
 
 

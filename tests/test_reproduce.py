@@ -64,18 +64,21 @@ EXPECTED = {
 #: runs=RUNS)``; ``report.md`` without its ``- Software:`` line (the package's version).
 #: The figures (they hang on matplotlib's rendering) and ``scenario.toml`` (it lists the
 #: gains of every registered law, so it grows with the registry) are left out: the
-#: all-laws step keeps them as the study wrote them (the test after the next).
+#: all-laws step keeps them as the study wrote them (the test after the next). Written on a
+#: CPU where numpy's array power is the C library's, as the predictions now are everywhere
+#: (tests/golden.py, "The CPU": a machine with numpy's AVX-512 power wrote other last bits
+#: in comparison.csv, metrics_ntsmc.json, robustness_runs.csv and sensitivity.csv).
 GOLDEN_2DB8554: dict[str, str] = {
-    "comparison.csv": "c08fcce9bf5b605a42e3e9c03e84104a2ee12cd1f1d7ebb61b443f36d22f4ae2",
+    "comparison.csv": "d8a632805c61f738bcb3085a04c9bfb6aff01be9e5ea4b64d335cbe537f8fd28",
     "comparison.md": "5137668ba3f2aaeb6b029e54e24bee84995c31de8e0e5fed7a2833ef17b5b15e",
     "metrics_fls-ftsmc.json": "b743499ce0db9cc2e12644e502b2c69838b83e1f95a2c589fc94374c37e0297b",
-    "metrics_ntsmc.json": "f4b6bccea3620efcf0f43217fe2df52775951669e6226a77ab08f4dc89e92d26",
+    "metrics_ntsmc.json": "406ca7ca54410877409b0ab4a7de4918dd76e63719be61d21b840cecc9b5e378",
     "metrics_smc.json": "0bf70cec880b2ad37c6fb42d33e2fe6a9a3c4ac637406a8fd1a22038b27eeab4",
     "report.md": "aaf1cc3a7177e49468efdf35e637c47feabe0e207cead5dc8983197048d3f1a0",
     "robustness.csv": "ddaa0c49513fae47747fdebba72e6a077ba0edbd67ed880e05cc4f3577bcb41d",
     "robustness.md": "a7cfd19b1bc71b050df3b797f3aff9f6d5108abcf01d4af6d037e9e00315561f",
-    "robustness_runs.csv": "266b3f2fd9fb28a313488acf1468e351707247b6fbe37bc85d0b14b80b1100de",
-    "sensitivity.csv": "e97a26cfd4a0808a5751511e8892fb496c86ab1e5c098374cc8929741ecb1333",
+    "robustness_runs.csv": "fe036b1bd998dd317a22f6e5a8604b1f9f1a452722f7167246ad3292b3a39057",
+    "sensitivity.csv": "874b84dafa2840b9c13fda1af97b9fa7cebe5bbada80f15254d376753a0bd964",
     "sensitivity.md": "30fb23263f03db41c831ff5dc9f610e5675c10fa469d9473224f5e808d566285",
     "trajectory_fls-ftsmc.csv": "d41cb983f1c83e37a023d5a4607c17e7c3d6dc7eb51328a51f04c5346f0ad216",
     "trajectory_ntsmc.csv": "c991501c793aed7bf995cf69fc69165fc59de98f85eb499258ee32ebe9197209",

@@ -184,9 +184,14 @@ def terminal_predictions(
     for i in range(3):
         e_r = np.abs(np.asarray(e_reach[i], dtype=np.float64))
         c = p / (p - q) * lam[i] ** (-q / p)
-        pred28.append(c * e_r**k)
+        # the C library's pow per value, not numpy's array power: numpy dispatches that by
+        # the CPU (its AVX-512 build has its own power, with other last bits), and these
+        # predictions go into runs.csv and metrics.json, which must be the same everywhere
+        e_k = np.array([math.pow(v, k) for v in e_r.ravel()], dtype=np.float64)
+        e_k = e_k.reshape(e_r.shape)
+        pred28.append(c * e_k)
         with np.errstate(invalid="ignore"):
-            pred_tol.append(np.where(e_r > tol[i], c * (e_r**k - tol[i] ** k), 0.0))
+            pred_tol.append(np.where(e_r > tol[i], c * (e_k - math.pow(tol[i], k)), 0.0))
     return pred28, pred_tol
 
 
