@@ -23,7 +23,7 @@ from stratoship.actuators import (
     haps20_sizing,
 )
 from stratoship.actuators.allocation import KIND_FIN, KIND_VECTORED, polygon_constraints
-from stratoship.actuators.kernels import allocate_lane
+from stratoship.actuators.kernels import _polish_futile, allocate_lane
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -255,6 +255,35 @@ def test_numba_equals_numpy() -> None:
         np.testing.assert_allclose(f, a.f, rtol=0, atol=tol * pack.tau_scale[0])
         np.testing.assert_allclose(T, a.thrust, rtol=0, atol=tol * pack.tau_scale[0])
         np.testing.assert_allclose(out, a.tau, rtol=0, atol=tol * pack.tau_scale[2])
+
+
+def test_a_polish_skipped_as_futile_would_have_failed() -> None:
+    # the kernel skips the polish where the WLS optimum's residual proves it would fail;
+    # wherever it did, the reference (which always polishes) must also end saturated, and
+    # over these demands both outcomes of the polish must occur
+    rng = np.random.default_rng(11)
+    futile = met = 0
+    for _ in range(400):
+        layout = _random_layout(rng, vectored=bool(rng.random() < 0.7))
+        pack = allocation_pack(layout)
+        Q = float(rng.uniform(0.0, 30.0))
+        tau = _random_tau(rng, pack, float(rng.uniform(0.2, 4.0)))
+        prev = rng.uniform(-1.0, 1.0, layout.n_propellers)
+        ws = allocation_workspace(pack)
+        arrays = (np.zeros(pack.B.shape[1]), np.zeros(layout.n_propellers),
+                  np.zeros(layout.n_propellers), np.zeros(layout.n_fins), np.zeros(3))  # fmt: skip
+        status = allocate_lane(pack, ws, Q, tau[0], tau[1], tau[2], prev, *arrays, False)
+        a = allocate(pack, tau, Q=Q, alpha_prev=prev)
+        assert status == a.status
+        if status == 1:
+            b = np.asarray(tau) / pack.tau_scale
+            skipped = _polish_futile(pack, ws.A, ws.w, ws.phi, b[0], b[1], b[2], pack.gamma)
+            futile += bool(skipped)
+        # met after redistribution: the active set ran (a fresh workspace's in_set is set
+        # only there) and the polish succeeded
+        met += status == 0 and bool(np.any(ws.in_set))
+    assert futile > 50, futile
+    assert met > 10, met
 
 
 def test_fin_has_no_authority_without_airspeed() -> None:
