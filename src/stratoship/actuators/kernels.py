@@ -408,8 +408,7 @@ def allocate_lane(
                 ws.in_set[block] = 1
                 m += 1
         # 3. polish: min phi^T W phi s.t. A phi = b, G_W phi = h_W; not tried where the
-        # optimum's residual proves it would fail (the same result, a third of a saturated
-        # call's time saved)
+        # optimum's residual proves it would fail (the same result; 3 % of a saturated call)
         futile = status == _SATURATED and _polish_futile(pack, A, w, phi, b0, b1, b2, gamma)
         if not futile:
             size = n + 3 + m
