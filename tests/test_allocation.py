@@ -22,7 +22,12 @@ from stratoship.actuators import (
     haps20_layout,
     haps20_sizing,
 )
-from stratoship.actuators.allocation import KIND_FIN, KIND_VECTORED, polygon_constraints
+from stratoship.actuators.allocation import (
+    KIND_FIN,
+    KIND_VECTORED,
+    AllocationWorkspace,
+    polygon_constraints,
+)
 from stratoship.actuators.kernels import _polish_futile, allocate_lane
 
 FloatArray = npt.NDArray[np.float64]
@@ -198,9 +203,14 @@ def _slsqp_residual(A: FloatArray, b: FloatArray, G: FloatArray, h: FloatArray,
 
 
 def _lane(
-    pack: AllocationPack, layout: ActuatorLayout, tau: FloatArray, Q: float, prev: FloatArray
+    pack: AllocationPack,
+    layout: ActuatorLayout,
+    tau: FloatArray,
+    Q: float,
+    prev: FloatArray,
+    ws: AllocationWorkspace | None = None,
 ) -> tuple[int, FloatArray, FloatArray, FloatArray, FloatArray]:
-    ws = allocation_workspace(pack)
+    ws = allocation_workspace(pack) if ws is None else ws
     f = np.zeros(pack.B.shape[1])
     T = np.zeros(layout.n_propellers)
     ang = np.zeros(layout.n_propellers)
@@ -270,9 +280,7 @@ def test_a_polish_skipped_as_futile_would_have_failed() -> None:
         tau = _random_tau(rng, pack, float(rng.uniform(0.2, 4.0)))
         prev = rng.uniform(-1.0, 1.0, layout.n_propellers)
         ws = allocation_workspace(pack)
-        arrays = (np.zeros(pack.B.shape[1]), np.zeros(layout.n_propellers),
-                  np.zeros(layout.n_propellers), np.zeros(layout.n_fins), np.zeros(3))  # fmt: skip
-        status = allocate_lane(pack, ws, Q, tau[0], tau[1], tau[2], prev, *arrays, False)
+        status = _lane(pack, layout, tau, Q, prev, ws)[0]
         a = allocate(pack, tau, Q=Q, alpha_prev=prev)
         assert status == a.status
         if status == 1:

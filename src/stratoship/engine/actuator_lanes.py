@@ -107,6 +107,21 @@ def act_init_lane(AS: FloatArray, AF: FloatArray, AX: FloatArray, n: int, act: A
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _put_tau(
+    W: FloatArray, L: int, n: int, X: float, Y: float, N: float, fin: FloatArray, AF: FloatArray
+) -> None:
+    """Lane ``n``'s ``tau``: the propellers' sums ``X, Y, N`` plus the fins' held side
+    forces (their moments about the centre at their arms ``fin[0]``)."""
+    for j in range(fin.shape[1]):
+        F = AF[AF_FORCE, j, n]
+        Y += F
+        N += fin[0, j] * F
+    W[TAU * L + n] = X
+    W[(TAU + 1) * L + n] = Y
+    W[(TAU + 2) * L + n] = N
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def act_force_lanes(
     W: FloatArray, L: int, act: Actuation, AS: FloatArray, AF: FloatArray, t_row: int, a_row: int
 ) -> None:
@@ -118,7 +133,6 @@ def act_force_lanes(
     prop = act.prop
     fin = act.fin
     n_prop = prop.shape[1]
-    n_fin = fin.shape[1]
     for n in range(L):
         X = 0.0
         Y = 0.0
@@ -131,13 +145,7 @@ def act_force_lanes(
             X += f_x
             Y += f_y
             N += prop[0, i] * f_y - prop[1, i] * f_x
-        for j in range(n_fin):
-            F = AF[AF_FORCE, j, n]
-            Y += F
-            N += fin[0, j] * F
-        W[TAU * L + n] = X
-        W[(TAU + 1) * L + n] = Y
-        W[(TAU + 2) * L + n] = N
+        _put_tau(W, L, n, X, Y, N, fin, AF)
 
 
 @borrowed("numpy")
@@ -260,13 +268,7 @@ def act_sample_lanes(
             X += f_x
             Y += f_y
             N += prop[0, i] * f_y - prop[1, i] * f_x
-        for j in range(n_fin):
-            F = AF[AF_FORCE, j, n]
-            Y += F
-            N += fin[0, j] * F
-        W[TAU * L + n] = X
-        W[(TAU + 1) * L + n] = Y
-        W[(TAU + 2) * L + n] = N
+        _put_tau(W, L, n, X, Y, N, fin, AF)
         AX[AX_PEAK_FRAC, n] = peak
         if k > 0:
             AX[AX_ENERGY, n] += 0.5 * (AX[AX_POWER, n] + P) * dt
