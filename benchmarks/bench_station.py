@@ -47,6 +47,10 @@ def main() -> None:
     parser.add_argument("--laws", default=",".join(laws_all), help="comma-separated laws")
     parser.add_argument("--sample-runs", type=int, default=32, help="runs of the study sample")
     args = parser.parse_args()
+    if args.sample_runs < 1:
+        parser.error(f"--sample-runs must be >= 1, got {args.sample_runs}")
+    if not args.hours > 0.0:
+        parser.error(f"--hours must be > 0, got {args.hours}")
     laws = [n.strip() for n in args.laws.split(",") if n.strip()]
     print(f"{os.cpu_count()} cores; targets: 24 h run <= {RUN_TARGET_S} s, "
           f"default study <= {STUDY_TARGET_S / 60:.0f} min")  # fmt: skip
