@@ -331,11 +331,18 @@ def run_groups_serial(
                 break
             k += 1
 
-        W_all[i_group][:] = W
+        # element by element: a slice assignment would compile numba's shape-mismatch
+        # message (its string formatting, 2.4 s of the first use)
+        for i in range(W.shape[0]):
+            W_all[i_group, i] = W[i]
         if act_on:
-            AS_all[i_group][:] = AS
-            AF_all[i_group][:] = AF
-            AX_all[i_group][:] = AX
+            for dst, src in ((AS_all[i_group], AS), (AF_all[i_group], AF)):
+                dst_flat, src_flat = dst.reshape(dst.size), src.reshape(src.size)
+                for i in range(src_flat.shape[0]):
+                    dst_flat[i] = src_flat[i]
+            AX_dst, AX_src = AX_all[i_group].reshape(AX.size), AX.reshape(AX.size)
+            for i in range(AX_src.shape[0]):
+                AX_dst[i] = AX_src[i]
 
 
 @njit(cache=True, error_model="numpy")
