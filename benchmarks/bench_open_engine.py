@@ -116,9 +116,16 @@ def measure(python: Path, env: dict[str, str], what: str, reps: int) -> float:
 
 
 def first_use(python: Path, stratoship: list[str], tmp: Path, label: str) -> tuple[float, float]:
-    """Wall time of ``simulate --runs 100`` with an empty kernel cache, then warm."""
+    """Wall time of ``simulate --runs 100`` with an empty kernel cache, then warm.
+
+    Both codes run as an installed package runs, with their bytecode: the baseline's pip
+    install wrote it, and this checkout's first run writes its ``__pycache__`` (ignored by
+    git), whatever ``PYTHONDONTWRITEBYTECODE`` says (set, every import of the checkout's
+    modules compiles their source again: 0.3-0.4 s of a warm start on 2 cores).
+    """
     cache = tmp / f"cache-{label}"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "STRATOSHIP_CACHE_DIR": str(cache / "k")}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     cmd = [str(python), *stratoship, "simulate", "--runs", "100", "--out", str(tmp / f"o-{label}")]
     t0 = time.perf_counter()
     _run(cmd, env)

@@ -420,3 +420,22 @@ def test_nominal_and_no_control(sims: dict[str, tuple[Run, Path]]) -> None:
     assert len(cols["t"]) == 2001
     for name in ("tau_u", "tau_v", "tau_r"):
         assert np.all(cols[name] == 0.0), name
+
+
+def test_the_console_script_exits_with_mains_status_the_heap_frozen(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import gc
+
+    from stratoship import cli
+
+    monkeypatch.setattr(cli, "main", lambda: 3)
+    gc.collect()
+    before = gc.get_freeze_count()
+    try:
+        with pytest.raises(SystemExit) as exc:
+            cli.console()
+        assert exc.value.code == 3
+        assert gc.get_freeze_count() > before  # the teardown will not walk the heap
+    finally:
+        gc.unfreeze()

@@ -1,7 +1,5 @@
 """``python -m stratoship``."""
 
-import sys
+from stratoship.cli import console
 
-from stratoship.cli import main
-
-sys.exit(main())
+console()

@@ -6,10 +6,11 @@ status 2 and one line on stderr naming the field and the value; no traceback.
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 from typer._click import exceptions as click_exc  # typer >= 0.29 vendors click
@@ -708,5 +709,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def console() -> NoReturn:
+    """The ``stratoship`` console script and ``python -m stratoship``: :func:`main`, then exit
+    with its status.
+
+    Before the interpreter's teardown the heap is frozen (:func:`gc.freeze`): the teardown's
+    garbage collections would otherwise walk every object numba's compiler left (some 0.2-0.5
+    s of a warm ``stratoship simulate --runs 100`` on 2 cores, measured) to free memory the
+    process is handing back anyway. Everything else of the teardown (exit handlers, flushing)
+    runs as usual. :func:`main` itself leaves the collector alone, for callers in a process
+    of their own.
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -4,9 +4,11 @@
 Python calls (about 1 s for the 30,001 x 31 values of a 300 s trajectory, a third of a warm
 ``stratoship simulate``), and importing pandas for it took another 0.3 s.
 :func:`write_columns` writes the same text from plain columns: a table of finite floats
-with one ``%`` operation per row, a table of floats (a NaN is pandas' empty field),
-integers and plain text field by field. Anything else (a text that would need quoting,
-another type) goes through pandas. :func:`write_csv` does the same for a DataFrame.
+in compiled code (:func:`stratoship.float_text.format_table`: 0.13 s for that trajectory,
+against 0.43-0.57 s with one ``%`` operation per row), a table of floats (a NaN is pandas'
+empty field), integers and plain text field by field. Anything else (a text that would
+need quoting, another type) goes through pandas. :func:`write_csv` does the same for a
+DataFrame.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from stratoship.float_text import format_table
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -71,11 +75,12 @@ def _write_plain(columns: Mapping[str, Sequence[Any] | np.ndarray], path: Path) 
         return False
     if all(a.dtype == np.float64 for a in arrays):
         values = np.column_stack(arrays)
-        if bool(np.all(np.isfinite(values))):  # one % per row
-            row = ",".join([_FLOAT] * len(names))
-            lines = [",".join(names)]
-            lines += [row % tuple(r) for r in values.tolist()]
-            path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        if bool(np.all(np.isfinite(values))):
+            body = format_table(values)  # compiled, the same bytes
+            if body is None:  # one % per row
+                row = ",".join([_FLOAT] * len(names))
+                body = "".join([row % tuple(r) + "\n" for r in values.tolist()]).encode()
+            path.write_bytes(",".join(names).encode("utf-8") + b"\n" + body)
             return True
     fields = [_fields(a) for a in arrays]
     if any(f is None for f in fields):

@@ -128,6 +128,7 @@ FRONT_END: Final = frozenset(
         "csv_io.py",
         "envs",
         "export.py",
+        "float_text.py",
         "metrics.py",
         "plots.py",
         "report",

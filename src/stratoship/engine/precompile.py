@@ -5,7 +5,8 @@ Run by :func:`stratoship.engine.codegen.compile_elsewhere` in a second process: 
 one-step batch of the registered law ``LAW`` (its defaults; the compiled code depends on
 the law's class and the lane count only) through the core function ``CORE``
 (``run_groups_serial``) with ``L`` lanes, which compiles both into the kernel cache, and
-exits; ``CORE`` ``none`` compiles the law's functions only. The batch is the paper's
+exits; ``CORE`` ``none`` compiles the law's functions only (and the CSV writer's kernel,
+:func:`stratoship.float_text.compile_now`). The batch is the paper's
 scenario, which runs in the lean core; ``--full`` gives it a light constant wind, which runs
 in the full core (the same types, so the same code).
 """
@@ -41,6 +42,11 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"lanes must be 1 or {LANES}, got {args.lanes}")
     if args.core == "none":  # the law's functions only
         law_functions(law, args.lanes)
+        # and, on this core that is idle once the law is compiled, the CSV writer's kernel,
+        # which the first run's trajectory needs (front end: imported here, not above)
+        from stratoship.float_text import compile_now
+
+        compile_now()
         return 0
     runs = args.lanes
     start_batch(
