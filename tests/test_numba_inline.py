@@ -1,4 +1,5 @@
-"""numba's inliner with one memo per copy of a callee (stratoship.engine.numba_inline)."""
+"""numba's inliner with one memo per copy of a callee, and no copy of a fresh one
+(stratoship.engine.numba_inline)."""
 
 from __future__ import annotations
 
@@ -51,6 +52,7 @@ def test_the_engine_applies_it_and_it_applies_once() -> None:
     from numba.core.inline_closurecall import InlineWorker
 
     assert InlineWorker.inline_ir.__code__.co_filename.startswith("<stratoship.engine")
+    assert InlineWorker.inline_function.__code__.co_filename.startswith("<stratoship.engine")
 
 
 def test_inlined_code_computes_what_python_computes() -> None:
