@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import ast
+import inspect
+import pickle
 import subprocess
 from pathlib import Path
+from typing import Any
+
+import pytest
 
 import stratoship
 from conftest import FIRST_USE_CMD, FirstUse
@@ -23,6 +28,47 @@ def test_a_fresh_cache_compiles_once_with_one_notice_then_loads(first_use: First
     assert second.stderr == ""
     a, b = (first_use.out / name / "runs.csv" for name in ("a", "b"))
     assert a.read_bytes() == b.read_bytes()
+
+
+def _cached_signatures(
+    first_use: FirstUse, dispatcher: Any, monkeypatch: pytest.MonkeyPatch
+) -> list[tuple[Any, ...]]:
+    """The argument types of every compiled version of ``dispatcher`` in the first use's
+    numba cache (numba's index file: a version, then the pickled (stamp, overloads))."""
+    from numba.core import config
+    from numba.core.caching import UserProvidedCacheLocator
+
+    index = Path(dispatcher._cache._cache_file._index_path)
+    root = first_use.env.get("NUMBA_CACHE_DIR")
+    if root is not None:  # where numba puts this function's files under that cache
+        monkeypatch.setattr(config, "CACHE_DIR", root)
+        source = inspect.getfile(dispatcher.py_func)
+        locator = UserProvidedCacheLocator.from_function(dispatcher.py_func, source)
+        index = Path(locator.get_cache_path()) / index.name
+    with index.open("rb") as f:
+        pickle.load(f)
+        _, overloads = pickle.loads(f.read())
+    return [key[0] for key in overloads]
+
+
+def test_the_helper_compiled_the_cores_callees_in_the_types_the_core_passes(
+    first_use: FirstUse, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``kernel.compile_callees``, which the first use's helper runs so that the core's
+    compile finds them in the cache, compiles the types the core passes: had the core
+    passed others, the first use's cache would hold a second version of one of them."""
+    from numba import types
+
+    from stratoship.engine.lanes import p_square_update
+    from stratoship.model.airship import mass_matrix, mass_matrix_inverse
+
+    assert first_use.first().returncode == 0
+    vector = types.Array(types.float64, 1, "C")
+    signatures = {f: _cached_signatures(first_use, f, monkeypatch)
+                  for f in (mass_matrix, mass_matrix_inverse, p_square_update)}  # fmt: skip
+    assert signatures[mass_matrix] == [(vector,)]
+    assert signatures[mass_matrix_inverse] == [(vector,)]
+    assert signatures[p_square_update] == [(vector, types.int64, types.float64)]
 
 
 def _imported_modules(path: Path, package: Path) -> set[str]:

@@ -440,3 +440,27 @@ def write_law_state(
             run = groups[g, n]
             for i in range(rows):
                 S_j[g, i, n] = values[run, i]
+
+
+def compile_callees() -> None:
+    """Compile (or load from the cache) the functions the core calls out of line, for the
+    argument types it passes them: ``mass_matrix`` and ``mass_matrix_inverse`` (an airship's
+    parameters, a C array of float64) and ``p_square_update`` (the markers, a sample index,
+    an excursion).
+
+    The core's compile types these calls some seconds in and compiles them there, on its
+    own critical path (2.4 s of a 25 s first use on 2 cores); the compile helper of a first
+    use (:mod:`stratoship.engine.precompile`) calls this first, on its other core, so that
+    the core finds them in the cache. tests/test_first_use.py checks that the first use's
+    cache holds each in this one signature only (a core that passed other types would have
+    compiled a second).
+    """
+    from numba import types
+
+    from stratoship.engine.lanes import p_square_update
+    from stratoship.model.airship import mass_matrix_inverse
+
+    vector = types.Array(types.float64, 1, "C")
+    mass_matrix.compile((vector,))
+    mass_matrix_inverse.compile((vector,))
+    p_square_update.compile((vector, types.int64, types.float64))

@@ -5,10 +5,11 @@ Run by :func:`stratoship.engine.codegen.compile_elsewhere` in a second process: 
 one-step batch of the registered law ``LAW`` (its defaults; the compiled code depends on
 the law's class and the lane count only) through the core function ``CORE``
 (``run_groups_serial``) with ``L`` lanes, which compiles both into the kernel cache, and
-exits; ``CORE`` ``none`` compiles the law's functions only (and the CSV writer's kernel,
-:func:`stratoship.float_text.compile_now`). The batch is the paper's
-scenario, which runs in the lean core; ``--full`` gives it a light constant wind, which runs
-in the full core (the same types, so the same code).
+exits; ``CORE`` ``none`` compiles the law's functions only (and, before them, the
+functions the core calls out of line, :func:`stratoship.engine.kernel.compile_callees`;
+after them the CSV writer's kernel, :func:`stratoship.float_text.compile_now`). The batch
+is the paper's scenario, which runs in the lean core; ``--full`` gives it a light constant
+wind, which runs in the full core (the same types, so the same code).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     from stratoship.control.registry import law_class, load_plugin
     from stratoship.engine.batch import LANES, start_batch
     from stratoship.engine.codegen import law_functions
+    from stratoship.engine.kernel import compile_callees
     from stratoship.scenario import scenario_preset
 
     for path in args.plugin:
@@ -41,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.lanes not in (1, LANES):
         raise SystemExit(f"lanes must be 1 or {LANES}, got {args.lanes}")
     if args.core == "none":  # the law's functions only
+        compile_callees()  # first: the core's compile meets these some seconds in
         law_functions(law, args.lanes)
         # and, on this core that is idle once the law is compiled, the CSV writer's kernel,
         # which the first run's trajectory needs (front end: imported here, not above)
