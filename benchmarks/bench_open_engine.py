@@ -11,7 +11,8 @@ both alike:
 * one 300 s yang2019 FLS-FTSMC run, every sample kept (best of many);
 * a 1,000-run yang2019 FLS-FTSMC batch, metrics only, all cores (best of a few);
 * the first use: ``stratoship simulate --runs 100`` in a fresh process with an empty
-  kernel cache (compile included), then the same command warm.
+  kernel cache (compile included), then the same command warm (best of three); both codes
+  with their bytecode (:func:`first_use`).
 
 and, on the open engine only:
 
@@ -116,7 +117,8 @@ def measure(python: Path, env: dict[str, str], what: str, reps: int) -> float:
 
 
 def first_use(python: Path, stratoship: list[str], tmp: Path, label: str) -> tuple[float, float]:
-    """Wall time of ``simulate --runs 100`` with an empty kernel cache, then warm.
+    """Wall time of ``simulate --runs 100`` with an empty kernel cache, then warm (the best
+    of three).
 
     Both codes run as an installed package runs, with their bytecode: the baseline's pip
     install wrote it, and this checkout's first run writes its ``__pycache__`` (ignored by
@@ -130,10 +132,12 @@ def first_use(python: Path, stratoship: list[str], tmp: Path, label: str) -> tup
     t0 = time.perf_counter()
     _run(cmd, env)
     cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    _run(cmd, env)
-    warm = time.perf_counter() - t0
-    return cold, warm
+    warm = []
+    for _ in range(3):  # the best of three, as for every other measure here
+        t0 = time.perf_counter()
+        _run(cmd, env)
+        warm.append(time.perf_counter() - t0)
+    return cold, min(warm)
 
 
 def open_engine_only() -> dict[str, float]:
