@@ -31,6 +31,8 @@ from stratoship.actuators.allocation import (
 from stratoship.actuators.kernels import _polish_futile, allocate_lane
 
 FloatArray = npt.NDArray[np.float64]
+#: ``allocate_lane`` without a warm start: every active set from phi = 0
+NO_WARM = np.zeros((0, 1))
 
 
 def _random_layout(
@@ -217,7 +219,7 @@ def _lane(
     delta = np.zeros(layout.n_fins)
     out = np.zeros(3)
     status = allocate_lane(pack, ws, Q, tau[0], tau[1], tau[2], prev, f, T, ang, delta, out,
-                           False)  # fmt: skip
+                           False, NO_WARM, 0)  # fmt: skip
     return int(status), f, T, ang, out
 
 
@@ -239,7 +241,7 @@ def test_a_kept_elimination_gives_the_same_bits() -> None:
                 arrays = (np.zeros(pack.B.shape[1]), np.zeros(n_prop), np.zeros(n_prop),
                           np.zeros(0), np.zeros(3))  # fmt: skip
                 status = allocate_lane(pack, ws, 0.0, tau[0], tau[1], tau[2], prev, *arrays,
-                                       fixed)  # fmt: skip
+                                       fixed, NO_WARM, 0)  # fmt: skip
                 outs.append((status, *arrays))
             assert kept.ready[0] == 1
             # the enabled mask: kept for good without lobes, chosen per call with them
@@ -265,6 +267,85 @@ def test_numba_equals_numpy() -> None:
         np.testing.assert_allclose(f, a.f, rtol=0, atol=tol * pack.tau_scale[0])
         np.testing.assert_allclose(T, a.thrust, rtol=0, atol=tol * pack.tau_scale[0])
         np.testing.assert_allclose(out, a.tau, rtol=0, atol=tol * pack.tau_scale[2])
+
+
+def _con_rows(pack: AllocationPack, v: FloatArray) -> FloatArray:
+    """``G v`` for every constraint of the pack."""
+    return pack.con_g1 * v[pack.con_j1] + pack.con_g2 * v[pack.con_j2]
+
+
+def test_a_warm_start_reaches_the_cold_optimum() -> None:
+    # each lane's active set starts from its last optimum and working set (allocate_lane's
+    # ``warm``); over slowly wandering demands, as a law's, every call must give the cold
+    # start's status and forces to the numba-vs-NumPy tolerance, the kept set must be
+    # active at the kept point, and the warm start must have been taken
+    rng = np.random.default_rng(21)
+    started = saturated = 0
+    for _ in range(40):
+        layout = _random_layout(rng, vectored=bool(rng.random() < 0.8))
+        pack = allocation_pack(layout)
+        n = pack.B.shape[1]
+        warm = np.zeros((1 + 2 * n, 3))
+        warm[0] = -1.0
+        lane = 1
+        ws_warm = allocation_workspace(pack)
+        Q = float(rng.uniform(0.0, 30.0))
+        tau = _random_tau(rng, pack, 2.0)
+        prev = rng.uniform(-1.0, 1.0, layout.n_propellers)
+        for _ in range(25):
+            tau = tau + _random_tau(rng, pack, 0.15)
+            before = int(warm[0, lane])
+            arrays = (np.zeros(n), np.zeros(layout.n_propellers), np.zeros(layout.n_propellers),
+                      np.zeros(layout.n_fins), np.zeros(3))  # fmt: skip
+            status = allocate_lane(pack, ws_warm, Q, tau[0], tau[1], tau[2], prev, *arrays,
+                                   False, warm, lane)  # fmt: skip
+            cold = _lane(pack, layout, tau, Q, prev)
+            assert status == cold[0]
+            tol = 1e-7 * pack.tau_scale[0]
+            np.testing.assert_allclose(arrays[0], cold[1], rtol=0, atol=tol)
+            np.testing.assert_allclose(arrays[4], cold[4], rtol=0, atol=1e-7 * pack.tau_scale[2])
+            untouched = np.r_[-1.0, np.zeros(2 * n)]  # the other lanes' starts, as set
+            assert np.array_equal(warm[:, 0], untouched)
+            assert np.array_equal(warm[:, 2], untouched)
+            if np.any(ws_warm.in_set):  # the active set ran: its result was kept
+                saturated += 1
+                m = int(warm[0, lane])
+                assert m == int(np.sum(ws_warm.in_set))
+                work = warm[1 + n : 1 + n + m, lane].astype(np.int64)
+                assert np.all(ws_warm.in_set[work] == 1)
+                phi = warm[1 : 1 + n, lane]
+                # active at the kept point, to the start's tolerance (kernels._WARM_TOL)
+                np.testing.assert_allclose(_con_rows(pack, phi)[work], pack.con_h[work],
+                                           rtol=0, atol=1e-8)  # fmt: skip
+                started += before >= 0
+    assert saturated > 200, saturated
+    assert started > 150, started
+
+
+def test_a_warm_start_outside_the_limits_is_not_taken() -> None:
+    # a kept point outside an enabled limit (a stale or corrupted start) must be refused:
+    # the call is the cold one, to the bit
+    rng = np.random.default_rng(22)
+    ran = 0
+    for _ in range(30):
+        layout = _random_layout(rng, vectored=True, fins=False)
+        pack = allocation_pack(layout)
+        n = pack.B.shape[1]
+        tau = _random_tau(rng, pack, 3.0)
+        prev = np.zeros(layout.n_propellers)
+        cold = _lane(pack, layout, tau, 0.0, prev)
+        far = 10.0 + 10.0 * rng.random(n)  # outside every polygon of normalised radius 1
+        warm = np.zeros((1 + 2 * n, 1))
+        warm[1 : 1 + n, 0] = far
+        ws = allocation_workspace(pack)
+        arrays = (np.zeros(n), np.zeros(layout.n_propellers), np.zeros(layout.n_propellers),
+                  np.zeros(0), np.zeros(3))  # fmt: skip
+        status = allocate_lane(pack, ws, 0.0, tau[0], tau[1], tau[2], prev, *arrays, False,
+                               warm, 0)  # fmt: skip
+        assert status == cold[0]
+        assert np.array_equal(arrays[0], cold[1])
+        ran += not np.array_equal(warm[1 : 1 + n, 0], far)  # the active set ran and kept
+    assert ran > 10, ran
 
 
 def test_a_polish_skipped_as_futile_would_have_failed() -> None:

@@ -67,9 +67,11 @@ When the angles already are where step 1 puts them, step 2 is step 1's problem a
 gives its thrusts; while a propeller swivels, the others make up what it cannot, and the
 residual says what nobody can.
 
-Two implementations of the same algorithm: :func:`allocate` (plain NumPy, the reference)
-and :func:`stratoship.actuators.kernels.allocate_lane` (numba, scalar loops on
-preallocated arrays, for the engine's lanes); :func:`allocation_pack` and
+Two implementations of the same algorithm: :func:`allocate` (plain NumPy, the reference:
+the full KKT system solved at every iteration) and
+:func:`stratoship.actuators.kernels.allocate_lane` (numba, scalar loops on preallocated
+arrays, for the engine's lanes: the active set in its range-space form, started from the
+lane's last optimum; its module doc); :func:`allocation_pack` and
 :func:`allocation_workspace` build their arrays once per layout.
 """
 
@@ -226,13 +228,26 @@ class AllocationWorkspace(NamedTuple):
         below it, the multipliers of each column.
     piv : numpy.ndarray of int64, shape (3,)
         The row each column's pivot came from.
-    ready : numpy.ndarray of int64, shape (3,)
+    ready : numpy.ndarray of int64, shape (4,)
         ``ready[:2]``: ``[1, ok]`` once a layout whose ``A`` never changes (no fins) has its
         elimination kept here (``ok``: it had no zero pivot); ``[0, 0]`` before.
         ``ready[2]``: 1 once ``enabled`` is known to hold every constraint for good (a pack
         with no constraint tied to a lobe, which is every pack without a reversible vectored
         propeller), 2 once the pack is known to have lobes (``enabled`` chosen per call), 0
-        before the first call.
+        before the first call. ``ready[3]``: 1 once such a layout has the Cholesky factor of
+        its ``H`` (and the constraints' ``UG``, ``VG`` as far as ``have`` says) kept here.
+    L_H : numpy.ndarray, shape (n, n)
+        The active set's Hessian ``H = gamma A^T A + W`` factored, ``H = L_H L_H^T`` (lower).
+    y0 : numpy.ndarray, shape (n,)
+        The unconstrained WLS optimum ``-H^-1 c`` of the call.
+    UG, VG : numpy.ndarray, shape (n_con, n)
+        Constraint ``k``'s normal ``g_k`` transformed: ``UG[k] = L_H^-1 g_k`` and
+        ``VG[k] = H^-1 g_k``, computed when ``k`` first enters the working set.
+    have : numpy.ndarray of int64, shape (n_con,)
+        1 where ``UG[k]`` and ``VG[k]`` hold the present ``H``'s.
+    S : numpy.ndarray, shape (n, n)
+        The working set's Gram matrix ``G_W H^-1 G_W^T`` (rows and columns in the order of
+        ``work_list``).
 
     A workspace serves the pack it was made for (:func:`allocation_workspace`).
     """
@@ -253,6 +268,12 @@ class AllocationWorkspace(NamedTuple):
     LU: FloatArray
     piv: IntArray
     ready: IntArray
+    L_H: FloatArray
+    y0: FloatArray
+    UG: FloatArray
+    VG: FloatArray
+    have: IntArray
+    S: FloatArray
 
 
 def _sector(
@@ -608,7 +629,13 @@ def allocation_workspace(pack: AllocationPack) -> AllocationWorkspace:
         lobe=np.zeros(pack.act_kind.shape[0], dtype=np.int64),
         LU=np.zeros((3, 3)),
         piv=np.zeros(3, dtype=np.int64),
-        ready=np.zeros(3, dtype=np.int64),
+        ready=np.zeros(4, dtype=np.int64),
+        L_H=np.zeros((n, n)),
+        y0=np.zeros(n),
+        UG=np.zeros((n_con, n)),
+        VG=np.zeros((n_con, n)),
+        have=np.zeros(n_con, dtype=np.int64),
+        S=np.zeros((max(n, 1), max(n, 1))),
     )
 
 

@@ -6,6 +6,15 @@
 allocated inside), writing the commands into the caller's arrays. The tests hold it equal
 to the NumPy reference :func:`stratoship.actuators.allocation.allocate`.
 
+The active set (:func:`_active_set`) is the reference's primal method in its range-space
+form: ``H`` factored once (kept for a layout whose ``A`` never changes), each constraint
+transformed once as it enters, an iteration a system of the working set's size; the
+optimum on the final working set from one elimination of the full KKT system; and each
+lane started from its own last optimum and working set (``warm``), where that point is
+still feasible. One 24 h ``station-calm`` run of NTSMC, saturated all day, took 11-12 s
+with the full KKT system eliminated at every iteration from ``phi = 0``
+(docs/station-keeping.md, "Speed").
+
 Every function here is compiled without numba's reference counting (``_nrt=False``): they
 allocate nothing, and a call would otherwise increment and decrement, atomically, every
 array of the pack and the workspace it is passed.
@@ -53,6 +62,12 @@ _MAX_ITER = 2
 _FEAS_TOL = 1e-11
 _STEP_TOL = 1e-9
 _PIVOT_TOL = 1e-11
+#: a pivot of a range-space system (the working set's, the polish's) at most this times
+#: its largest entry means dependent rows
+_DEPENDENT_TOL = 1e-13
+#: how far outside a limit the last optimum may lie and still start the active set (the
+#: optimum from the KKT system lies up to about 1e-9 off its own constraints)
+_WARM_TOL = 1e-8
 
 
 @njit(cache=True, inline="always")
@@ -227,6 +242,338 @@ def _polish_futile(
 
 
 @borrowed()
+def _factor_h(pack: AllocationPack, ws: AllocationWorkspace, A: FloatArray,
+              w: FloatArray) -> None:  # pragma: no cover  # fmt: skip
+    """``H = gamma A^T A + W`` into ``ws.H`` and its Cholesky factor into ``ws.L_H``.
+
+    ``H`` is positive definite: every weight is > 0 (the layout's validation).
+    """
+    n = A.shape[1]
+    gamma = pack.gamma
+    H = ws.H
+    L = ws.L_H
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = gamma * (A[0, i] * A[0, j] + A[1, i] * A[1, j] + A[2, i] * A[2, j])
+        H[i, i] += w[i]
+    for j in range(n):
+        d = H[j, j]
+        for q in range(j):
+            d -= L[j, q] * L[j, q]
+        d = math.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            acc = H[i, j]
+            for q in range(j):
+                acc -= L[i, q] * L[j, q]
+            L[i, j] = acc / d
+
+
+@borrowed()
+def _transform(pack: AllocationPack, ws: AllocationWorkspace, k: int,
+               n: int) -> None:  # pragma: no cover  # fmt: skip
+    """Constraint ``k``'s ``UG[k] = L_H^-1 g_k`` and ``VG[k] = L_H^-T UG[k] = H^-1 g_k``."""
+    L = ws.L_H
+    u = ws.UG
+    v = ws.VG
+    j1 = pack.con_j1[k]
+    j2 = pack.con_j2[k]
+    for i in range(n):
+        acc = 0.0
+        if i == j1:
+            acc += pack.con_g1[k]
+        if i == j2:
+            acc += pack.con_g2[k]
+        for q in range(i):
+            acc -= L[i, q] * u[k, q]
+        u[k, i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = u[k, i]
+        for q in range(i + 1, n):
+            acc -= L[q, i] * v[k, q]
+        v[k, i] = acc / L[i, i]
+
+
+@borrowed()
+def _active_set(
+    pack: AllocationPack, ws: AllocationWorkspace, A: FloatArray, w: FloatArray, b0: float,
+    b1: float, b2: float, keep: bool, warm: FloatArray, lane: int,
+) -> int:  # pragma: no cover  # fmt: skip
+    """The WLS problem ``min gamma |A phi - b|^2 + phi^T W phi`` s.t. ``G phi <= h`` (the
+    enabled rows) by a primal active set, into ``ws.phi``; returns the working set's size
+    ``m``, or ``-m - 1`` where the iteration limit was reached.
+
+    The start: the lane's last optimum and working set, kept in ``warm[:, lane]``
+    (:func:`allocate_lane`), where every constraint of that set is enabled and the point
+    is within every enabled limit to :data:`_WARM_TOL`; else ``phi = 0`` (feasible: every
+    set holds 0). The optimum is unique (``H`` is positive definite), so the start changes
+    the iterations, not the answer (to rounding).
+
+    Range-space (Nocedal & Wright 2006, section 16.5; Goldfarb & Idnani 1983): with
+    ``H = gamma A^T A + W = L L^T`` factored once (kept with ``keep``: ``A`` never
+    changes), the unconstrained optimum ``y0 = -H^-1 c`` (``c = -gamma A^T b``), and for
+    each constraint that enters the working set ``u_k = L^-1 g_k`` and ``v_k = H^-1 g_k``,
+    the iterate of working set ``W`` is ``x = y0 - V_W^T lambda`` with the multipliers from
+    ``(G_W H^-1 G_W^T) lambda = G_W y0 - h_W``, a system of the working set's size (its
+    matrix, the Gram matrix of the ``u``, updated as constraints enter and leave). The
+    iterates, multipliers and working sets are those of the full KKT system
+    ``[H G_W^T; G_W 0] [x; lambda] = [-c; h_W]`` (the NumPy reference's), to rounding.
+    """
+    n = A.shape[1]
+    n_con = pack.con_h.shape[0]
+    phi, p, y0, have, work = ws.phi, ws.p, ws.y0, ws.have, ws.work_list
+    if not (keep and ws.ready[3] == 1):
+        _factor_h(pack, ws, A, w)
+        for k in range(n_con):
+            have[k] = 0
+        ws.ready[3] = 1 if keep else 0
+    L = ws.L_H
+    gamma = pack.gamma
+    for i in range(n):  # y0 = H^-1 (gamma A^T b): L z = t, then L^T y0 = z
+        acc = gamma * (A[0, i] * b0 + A[1, i] * b1 + A[2, i] * b2)
+        for q in range(i):
+            acc -= L[i, q] * y0[q]
+        y0[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = y0[i]
+        for q in range(i + 1, n):
+            acc -= L[q, i] * y0[q]
+        y0[i] = acc / L[i, i]
+    for k in range(n_con):
+        ws.in_set[k] = 0
+    for i in range(n):
+        phi[i] = 0.0
+    m = 0
+    if warm.shape[0] > 0 and warm[0, lane] >= 0.0:
+        m_warm = int(warm[0, lane])
+        ok = True
+        for q in range(m_warm):
+            if ws.enabled[int(warm[1 + n + q, lane])] == 0:
+                ok = False
+        if ok:
+            for j in range(n):
+                p[j] = warm[1 + j, lane]
+            for k in range(n_con):
+                if ws.enabled[k] and _con_dot(pack, k, p) > pack.con_h[k] + _WARM_TOL:
+                    ok = False
+                    break
+        if ok:
+            for j in range(n):
+                phi[j] = p[j]
+            for q in range(m_warm):
+                m = _enter(pack, ws, int(warm[1 + n + q, lane]), m, n)
+    m = _iterate(pack, ws, n, n_con, m)
+    if m >= 0:
+        _final_iterate(pack, ws, A, b0, b1, b2, m)
+    if warm.shape[0] > 0:
+        warm[0, lane] = float(m) if m >= 0 else -1.0
+        for j in range(n):
+            warm[1 + j, lane] = phi[j]
+        for q in range(m):
+            warm[1 + n + q, lane] = float(work[q])
+    return m
+
+
+@borrowed()
+def _enter(pack: AllocationPack, ws: AllocationWorkspace, k: int, m: int,
+           n: int) -> int:  # pragma: no cover  # fmt: skip
+    """Constraint ``k`` into the working set at position ``m``; returns ``m + 1``."""
+    UG, S, work = ws.UG, ws.S, ws.work_list
+    if ws.have[k] == 0:
+        _transform(pack, ws, k, n)
+        ws.have[k] = 1
+    for q in range(m + 1):
+        acc = 0.0
+        kq = k if q == m else work[q]
+        for j in range(n):
+            acc += UG[k, j] * UG[kq, j]
+        S[m, q] = acc
+        S[q, m] = acc
+    work[m] = k
+    ws.in_set[k] = 1
+    return m + 1
+
+
+@borrowed()
+def _iterate(pack: AllocationPack, ws: AllocationWorkspace, n: int, n_con: int,
+             m: int) -> int:  # pragma: no cover  # fmt: skip
+    """:func:`_active_set`'s iterations from ``ws.phi`` and a working set of ``m``."""
+    phi, p, x, K, S, y0 = ws.phi, ws.p, ws.x, ws.K, ws.S, ws.y0
+    VG, work = ws.VG, ws.work_list
+    for _ in range(4 * (n_con + n) + 20):
+        for q in range(m):
+            for r in range(m):
+                K[q, r] = S[q, r]
+            k = work[q]
+            K[q, m] = _con_dot(pack, k, y0) - pack.con_h[k]
+        if m > 0 and not _gauss(K, m, x, _DEPENDENT_TOL):  # dependent: drop the newest
+            m -= 1
+            ws.in_set[work[m]] = 0
+            continue
+        pmax = 0.0
+        for j in range(n):
+            acc = y0[j]
+            for q in range(m):
+                acc -= x[q] * VG[work[q], j]
+            p[j] = acc - phi[j]
+            if abs(p[j]) > pmax:
+                pmax = abs(p[j])
+        if pmax <= _STEP_TOL:
+            if m == 0:
+                return 0
+            qmin = 0
+            big = 0.0
+            for q in range(m):
+                if abs(x[q]) > big:
+                    big = abs(x[q])
+                if x[q] < x[qmin]:
+                    qmin = q
+            if x[qmin] >= -_STEP_TOL * (1.0 + big):
+                return m
+            ws.in_set[work[qmin]] = 0
+            for q in range(qmin, m - 1):
+                work[q] = work[q + 1]
+                for r in range(m):
+                    S[q, r] = S[q + 1, r]
+            for q in range(m - 1):
+                for r in range(qmin, m - 1):
+                    S[q, r] = S[q, r + 1]
+            m -= 1
+            continue
+        # the blocking constraint: the least room (h_k - g_k phi) / (g_k p) of those that
+        # p moves towards, compared as room < step * (g_k p) (no division per constraint)
+        step = 1.0
+        block = -1
+        g1, g2, j1, j2, h = pack.con_g1, pack.con_g2, pack.con_j1, pack.con_j2, pack.con_h
+        for k in range(n_con):
+            gp = g1[k] * p[j1[k]] + g2[k] * p[j2[k]]
+            if gp > 1e-14 and ws.enabled[k] == 1 and ws.in_set[k] == 0:
+                num = h[k] - (g1[k] * phi[j1[k]] + g2[k] * phi[j2[k]])
+                if num < step * gp:
+                    room = num / gp
+                    step = room if room > 0.0 else 0.0
+                    block = k
+        for j in range(n):
+            phi[j] += step * p[j]
+        if block >= 0:
+            m = _enter(pack, ws, block, m, n)
+    return -m - 1
+
+
+@borrowed()
+def _final_iterate(pack: AllocationPack, ws: AllocationWorkspace, A: FloatArray, b0: float,
+                   b1: float, b2: float, m: int) -> None:  # pragma: no cover  # fmt: skip
+    """The optimum on the final working set from the full KKT system
+    ``[H G_W^T; G_W 0] [phi; lambda] = [-c; h_W]``, into ``ws.phi`` (unless singular).
+
+    The range-space iterate ``y0 - V_W^T lambda`` is a sum of terms of the multipliers'
+    size, about ``gamma`` times the residual, that cancel: deep in saturation (a demand a
+    thousand times the propellers') it is off by an ulp of 1e9, ~1e-7 of a propeller's
+    capacity. One elimination of the KKT system at the end gives the optimum to the
+    NumPy reference's accuracy (its rounding is about 1e-10).
+    """
+    n = A.shape[1]
+    K, H, x, work = ws.K, ws.H, ws.x, ws.work_list
+    gamma = pack.gamma
+    size = n + m
+    for i in range(size):
+        for j in range(size + 1):
+            K[i, j] = 0.0
+    for i in range(n):
+        for j in range(n):
+            K[i, j] = H[i, j]
+        K[i, size] = gamma * (A[0, i] * b0 + A[1, i] * b1 + A[2, i] * b2)
+    for q in range(m):
+        k = work[q]
+        j1 = pack.con_j1[k]
+        j2 = pack.con_j2[k]
+        K[n + q, j1] += pack.con_g1[k]
+        K[n + q, j2] += pack.con_g2[k]
+        K[j1, n + q] += pack.con_g1[k]
+        K[j2, n + q] += pack.con_g2[k]
+        K[n + q, size] = pack.con_h[k]
+    if _gauss(K, size, x, 0.0):
+        for j in range(n):
+            ws.phi[j] = x[j]
+
+
+@borrowed()
+def _polish(
+    pack: AllocationPack, ws: AllocationWorkspace, A: FloatArray, w: FloatArray, b0: float,
+    b1: float, b2: float, m: int,
+) -> bool:  # pragma: no cover  # fmt: skip
+    """``min phi^T W phi`` s.t. ``A phi = b`` and ``G_W phi = h_W`` (the working set's
+    rows): True, with the result in ``ws.phi``, where it exists, is within every enabled
+    limit and meets ``b`` to ``1e-9 max(1, |b|)``.
+
+    Range-space: with ``C = [A; G_W]``, ``phi = W^-1 C^T xi`` and
+    ``(C W^-1 C^T) xi = [b; h_W]``, a system of size ``3 + m`` (``W`` is diagonal).
+    """
+    n = A.shape[1]
+    K, x, cand, work = ws.K, ws.x, ws.p, ws.work_list
+    size = 3 + m
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for j in range(n):
+                acc += A[r, j] * A[c, j] / w[j]
+            K[r, c] = acc
+    for q in range(m):
+        k = work[q]
+        j1 = pack.con_j1[k]
+        j2 = pack.con_j2[k]
+        g1 = pack.con_g1[k]
+        g2 = pack.con_g2[k]
+        for r in range(3):
+            v = g1 * A[r, j1] / w[j1] + g2 * A[r, j2] / w[j2]
+            K[3 + q, r] = v
+            K[r, 3 + q] = v
+        for t in range(m):
+            kt = work[t]
+            i1 = pack.con_j1[kt]
+            i2 = pack.con_j2[kt]
+            e1 = pack.con_g1[kt]
+            e2 = pack.con_g2[kt]
+            acc = 0.0
+            if j1 == i1:
+                acc += g1 * e1 / w[j1]
+            if j1 == i2:
+                acc += g1 * e2 / w[j1]
+            if j2 == i1:
+                acc += g2 * e1 / w[j2]
+            if j2 == i2:
+                acc += g2 * e2 / w[j2]
+            K[3 + q, 3 + t] = acc
+        K[3 + q, size] = pack.con_h[k]
+    K[0, size] = b0
+    K[1, size] = b1
+    K[2, size] = b2
+    if not _gauss(K, size, x, _DEPENDENT_TOL):
+        return False
+    for j in range(n):
+        cand[j] = A[0, j] * x[0] + A[1, j] * x[1] + A[2, j] * x[2]
+    for q in range(m):
+        k = work[q]
+        cand[pack.con_j1[k]] += pack.con_g1[k] * x[3 + q]
+        cand[pack.con_j2[k]] += pack.con_g2[k] * x[3 + q]
+    for j in range(n):
+        cand[j] /= w[j]
+    if not _feasible(pack, ws, cand):
+        return False
+    bmax = max(1.0, abs(b0), abs(b1), abs(b2))
+    for r in range(3):
+        acc = 0.0
+        for j in range(n):
+            acc += A[r, j] * cand[j]
+        br = b0 if r == 0 else (b1 if r == 1 else b2)
+        if abs(acc - br) > 1e-9 * bmax:
+            return False
+    for j in range(n):
+        ws.phi[j] = cand[j]
+    return True
+
+
+@borrowed()
 def allocate_lane(
     pack: AllocationPack,
     ws: AllocationWorkspace,
@@ -241,6 +588,8 @@ def allocate_lane(
     out_delta: FloatArray,
     out_tau: FloatArray,
     fixed: bool,
+    warm: FloatArray,
+    lane: int,
 ) -> int:  # pragma: no cover  (compiled; tests/test_allocation.py checks it)
     """Allocate ``tau`` for one airship (compiled twin of ``allocation.allocate``).
 
@@ -268,8 +617,16 @@ def allocate_lane(
     fixed : bool
         ``pack`` is the one ``ws`` was last called with, and its ``B`` and capacities do not
         change between calls (a layout without fins: a fin's capacity depends on ``Q``).
-        The normalised effectiveness and the pseudo-inverse's elimination are then kept in
-        ``ws`` from the first call (the same numbers, not computed again).
+        The normalised effectiveness, the pseudo-inverse's elimination and the active set's
+        factored ``H`` are then kept in ``ws`` from the first call (the same numbers, not
+        computed again).
+    warm : numpy.ndarray, shape (1 + 2 n, L) or (0, L)
+        Each lane's last saturated allocation: ``warm[0, lane]`` its working set's size
+        (-1: none), ``warm[1:1 + n, lane]`` its optimum, ``warm[1 + n:, lane]`` the working
+        set's constraints; the active set starts there (:func:`_active_set`) and writes it
+        anew. Zero rows: always from ``phi = 0``.
+    lane : int
+        The column of ``warm``.
 
     Returns
     -------
@@ -280,7 +637,7 @@ def allocate_lane(
     n = B.shape[1]
     n_act = pack.act_kind.shape[0]
     n_con = pack.con_h.shape[0]
-    A, s, phi, w, H, K, x = ws.A, ws.s, ws.phi, ws.w, ws.H, ws.K, ws.x
+    A, s, phi, w, K, x = ws.A, ws.s, ws.phi, ws.w, ws.K, ws.x
     b0 = tau_x / pack.tau_scale[0]
     b1 = tau_y / pack.tau_scale[1]
     b2 = tau_n / pack.tau_scale[2]
@@ -300,6 +657,7 @@ def allocate_lane(
                 K[r, c] = acc
         ready[1] = 1 if _eliminate3(K, ws.LU, ws.piv, _PIVOT_TOL) else 0
         ready[0] = 1 if fixed else 0
+        ready[3] = 0  # a new A: H to be factored again
     have_phi0 = ready[1] == 1
     if have_phi0:
         _replay3(ws.LU, ws.piv, b0, b1, b2, x)
@@ -329,123 +687,16 @@ def allocate_lane(
     if have_phi0 and _feasible(pack, ws, phi):
         status = _EXACT
     else:
-        # 2. WLS by a primal active set from phi = 0
-        for k in range(n_con):
-            ws.in_set[k] = 0
-        gamma = pack.gamma
-        for i in range(n):
-            for j in range(n):
-                acc = A[0, i] * A[0, j] + A[1, i] * A[1, j] + A[2, i] * A[2, j]
-                H[i, j] = gamma * acc
-            H[i, i] += w[i]
-            # the linear term c = -gamma A^T b, kept in grad
-            ws.grad[i] = -gamma * (A[0, i] * b0 + A[1, i] * b1 + A[2, i] * b2)
-            phi[i] = 0.0
-        m = 0
-        status = _MAX_ITER
-        limit = 4 * (n_con + n) + 20
-        for _ in range(limit):
-            size = n + m
-            for i in range(size):
-                for j in range(size + 1):
-                    K[i, j] = 0.0
-            for i in range(n):
-                for j in range(n):
-                    K[i, j] = H[i, j]
-                K[i, size] = -ws.grad[i]
-            for q in range(m):
-                k = ws.work_list[q]
-                j1 = pack.con_j1[k]
-                j2 = pack.con_j2[k]
-                K[n + q, j1] += pack.con_g1[k]
-                K[n + q, j2] += pack.con_g2[k]
-                K[j1, n + q] += pack.con_g1[k]
-                K[j2, n + q] += pack.con_g2[k]
-                K[n + q, size] = pack.con_h[k]
-            if not _gauss(K, size, x, 0.0):
-                m -= 1
-                ws.in_set[ws.work_list[m]] = 0
-                continue
-            pmax = 0.0
-            for j in range(n):
-                ws.p[j] = x[j] - phi[j]
-                if abs(ws.p[j]) > pmax:
-                    pmax = abs(ws.p[j])
-            if pmax <= _STEP_TOL:
-                if m == 0:
-                    status = _SATURATED
-                    break
-                qmin = 0
-                big = 0.0
-                for q in range(m):
-                    if abs(x[n + q]) > big:
-                        big = abs(x[n + q])
-                    if x[n + q] < x[n + qmin]:
-                        qmin = q
-                if x[n + qmin] >= -_STEP_TOL * (1.0 + big):
-                    status = _SATURATED
-                    break
-                ws.in_set[ws.work_list[qmin]] = 0
-                for q in range(qmin, m - 1):
-                    ws.work_list[q] = ws.work_list[q + 1]
-                m -= 1
-                continue
-            step = 1.0
-            block = -1
-            for k in range(n_con):
-                if ws.enabled[k] == 0 or ws.in_set[k] == 1:
-                    continue
-                gp = _con_dot(pack, k, ws.p)
-                if gp > 1e-14:
-                    room = (pack.con_h[k] - _con_dot(pack, k, phi)) / gp
-                    if room < step:
-                        step = room if room > 0.0 else 0.0
-                        block = k
-            for j in range(n):
-                phi[j] += step * ws.p[j]
-            if block >= 0:
-                ws.work_list[m] = block
-                ws.in_set[block] = 1
-                m += 1
+        # 2. WLS by a primal active set from phi = 0, range-space (H factored once)
+        m = _active_set(pack, ws, A, w, b0, b1, b2, fixed, warm, lane)
+        status = _MAX_ITER if m < 0 else _SATURATED
+        m = -m - 1 if m < 0 else m
         # 3. polish: min phi^T W phi s.t. A phi = b, G_W phi = h_W; not tried where the
         # optimum's residual proves it would fail (the same result; 3 % of a saturated call)
-        futile = status == _SATURATED and _polish_futile(pack, A, w, phi, b0, b1, b2, gamma)
-        if not futile:
-            size = n + 3 + m
-            for i in range(size):
-                for j in range(size + 1):
-                    K[i, j] = 0.0
-            for j in range(n):
-                K[j, j] = w[j]
-                for r in range(3):
-                    K[j, n + r] = A[r, j]
-                    K[n + r, j] = A[r, j]
-            K[n, size] = b0
-            K[n + 1, size] = b1
-            K[n + 2, size] = b2
-            for q in range(m):
-                k = ws.work_list[q]
-                j1 = pack.con_j1[k]
-                j2 = pack.con_j2[k]
-                K[n + 3 + q, j1] += pack.con_g1[k]
-                K[n + 3 + q, j2] += pack.con_g2[k]
-                K[j1, n + 3 + q] += pack.con_g1[k]
-                K[j2, n + 3 + q] += pack.con_g2[k]
-                K[n + 3 + q, size] = pack.con_h[k]
-            if _gauss(K, size, x, _PIVOT_TOL) and _feasible(pack, ws, x):
-                bmax = max(1.0, abs(b0), abs(b1), abs(b2))
-                ok = True
-                for r in range(3):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += A[r, j] * x[j]
-                    br = b0 if r == 0 else (b1 if r == 1 else b2)
-                    if abs(acc - br) > 1e-9 * bmax:
-                        ok = False
-                if ok:
-                    for j in range(n):
-                        phi[j] = x[j]
-                    status = _EXACT
+        futile = status == _SATURATED and _polish_futile(pack, A, w, phi, b0, b1, b2,
+                                                         pack.gamma)  # fmt: skip
+        if not futile and _polish(pack, ws, A, w, b0, b1, b2, m):
+            status = _EXACT
 
     # 4. commands, and the forces they make
     n_prop = 0

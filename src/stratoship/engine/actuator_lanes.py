@@ -18,8 +18,9 @@ the airspeed at the sample).
 A group's actuator state lives in three arrays the caller owns, like the work array
 (:mod:`stratoship.engine.layout`): ``AS`` (:data:`N_AS`, n_propellers, L) the propellers'
 states, commands, RK4 stage values and sums; ``AF`` (:data:`N_AF`, n_fins, L) the fins'
-deflections and forces; ``AX`` (:data:`N_AX`, L) each lane's demand, residual, saturation,
-power and online metrics. Not used (not even touched) without a layout, so a scenario
+deflections and forces; ``AX`` (:func:`ax_rows`, L) each lane's demand, residual,
+saturation, power and online metrics (the first :data:`N_AX` rows), then the warm starts of
+its two allocations. Not used (not even touched) without a layout, so a scenario
 without actuators keeps its bits.
 """
 
@@ -50,6 +51,7 @@ __all__ = [
     "act_log_lane",
     "act_rk4_lanes",
     "act_sample_lanes",
+    "ax_rows",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -78,6 +80,16 @@ AX_PEAK_FRAC = 9  # largest |T| / T_max
 AX_ENERGY = 10  # shaft energy so far, J
 AX_PEAK_POWER = 11  # W
 N_AX = 12
+# after them, each lane's warm start of the two allocations (``allocate_lane``'s ``warm``):
+# the static allocation's 1 + 2 n rows from N_AX, then the held angles' 1 + 2 n_a rows
+
+
+def ax_rows(n: int, n_a: int) -> int:
+    """Rows of ``AX`` for a layout of ``n`` allocation variables whose angle pack has ``n_a``:
+    :data:`N_AX`, then the two allocations' warm starts."""
+    return N_AX + (1 + 2 * n) + (1 + 2 * n_a)
+
+
 #: Columns of the log before the per-actuator ones (:data:`ACTUATOR_CHANNELS`).
 N_LOG = len(ACTUATOR_CHANNELS)
 TWO_PI = 2.0 * math.pi
@@ -102,8 +114,11 @@ def act_init_lane(AS: FloatArray, AF: FloatArray, AX: FloatArray, n: int, act: A
     for j in range(act.fin.shape[1]):
         AF[AF_DELTA, j, n] = 0.0
         AF[AF_FORCE, j, n] = 0.0
-    for q in range(N_AX):
+    for q in range(AX.shape[0]):
         AX[q, n] = 0.0
+    if AX.shape[0] > N_AX:  # no warm start yet (a working set of size -1)
+        AX[N_AX, n] = -1.0
+        AX[N_AX + 1 + 2 * pack.B.shape[1], n] = -1.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -190,6 +205,10 @@ def act_sample_lanes(
     out_delta = scratch.delta
     out_tau = scratch.tau
     alpha_prev = scratch.alpha_prev
+    w0 = N_AX
+    w1 = w0 + 1 + 2 * pack.B.shape[1]
+    warm = AX[w0:w1]
+    awarm = AX[w1 : w1 + 1 + 2 * apack.B.shape[1]]
     for n in range(L):
         d_x = W[TAU * L + n]
         d_y = W[(TAU + 1) * L + n]
@@ -204,7 +223,7 @@ def act_sample_lanes(
                 a = a - TWO_PI * np.round(a / TWO_PI)
             alpha_prev[i] = a
         allocate_lane(pack, scratch.ws, Q, d_x, d_y, d_n, alpha_prev, scratch.f,
-                      out_thrust, out_angle, out_delta, out_tau, n_fin == 0)  # fmt: skip
+                      out_thrust, out_angle, out_delta, out_tau, n_fin == 0, warm, n)  # fmt: skip
         # 2. the thrusts at the angles the propellers will have over the sample
         for i in range(n_prop):
             a = AS[AS_A, i, n]
@@ -224,7 +243,8 @@ def act_sample_lanes(
             apack.B[2, j] = prop[0, i] * s_a - prop[1, i] * c_a
             apack.act_centre[i] = held
         status = allocate_lane(apack, scratch.aws, Q, d_x, d_y, d_n, alpha_prev, scratch.af,
-                               out_thrust, out_angle, out_delta, out_tau, False)  # fmt: skip
+                               out_thrust, out_angle, out_delta, out_tau, False, awarm,
+                               n)  # fmt: skip
         for i in range(n_prop):
             AS[AS_TC, i, n] = _clip(out_thrust[i], dyn.T_min[i], dyn.T_max[i])
         for j in range(n_fin):

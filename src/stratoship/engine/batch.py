@@ -39,7 +39,7 @@ from stratoship.actuators.layout import ActuatorLayout
 from stratoship.bounds import require_batch_memory
 from stratoship.control.base import ControlLaw, LawContext, LawPack
 from stratoship.disturbances import Disturbance
-from stratoship.engine.actuator_lanes import N_AF, N_AS, N_AX
+from stratoship.engine.actuator_lanes import N_AF, N_AS, ax_rows
 from stratoship.engine.codegen import (
     bound_law_functions,
     compile_elsewhere,
@@ -382,7 +382,8 @@ class Batch:
         if self.act.on:  # the actuators' state (placeholders of the same type without)
             n_prop = max(1, self.act.prop.shape[1])
             n_fin = max(1, self.act.fin.shape[1])
-            shapes = ((N_AS, n_prop, L), (N_AF, n_fin, L), (N_AX, L))
+            n_ax = ax_rows(self.act.pack.B.shape[1], self.apack.B.shape[1])
+            shapes = ((N_AS, n_prop, L), (N_AF, n_fin, L), (n_ax, L))
         else:
             shapes = ((1, 1, 1), (1, 1, 1), (1, 1))
         return _Part(
