@@ -455,7 +455,7 @@ def _iterate(pack: AllocationPack, ws: AllocationWorkspace, n: int, n_con: int,
                     block = k
         for j in range(n):
             phi[j] += step * p[j]
-        if block >= 0:
+        if block >= 0 and m < work.shape[0]:  # (a full working set has no step to block)
             m = _enter(pack, ws, block, m, n)
     return -m - 1
 
