@@ -83,6 +83,17 @@ def _largest(K: FloatArray, m: int) -> float:  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
+def _awa(A: FloatArray, w: FloatArray, K: FloatArray) -> None:  # pragma: no cover
+    """``A W^-1 A^T`` (3 x 3) into ``K[:3, :3]``."""
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for j in range(A.shape[1]):
+                acc += A[r, j] * A[c, j] / w[j]
+            K[r, c] = acc
+
+
+@njit(cache=True, inline="always")
 def _pivot(K: FloatArray, col: int, m: int) -> tuple[int, float]:  # pragma: no cover
     """Column ``col``'s partial pivot: the first row at or below ``col`` of the largest
     ``|K[i, col]|``, and that value."""
@@ -512,12 +523,7 @@ def _polish(
     n = A.shape[1]
     K, x, cand, work = ws.K, ws.x, ws.p, ws.work_list
     size = 3 + m
-    for r in range(3):
-        for c in range(3):
-            acc = 0.0
-            for j in range(n):
-                acc += A[r, j] * A[c, j] / w[j]
-            K[r, c] = acc
+    _awa(A, w, K)
     for q in range(m):
         k = work[q]
         j1 = pack.con_j1[k]
@@ -649,12 +655,7 @@ def allocate_lane(
             for r in range(3):
                 A[r, j] = B[r, j] * s[j] / pack.tau_scale[r]
         # 1. weighted pseudo-inverse: lambda = (A W^-1 A^T)^-1 b, phi0 = W^-1 A^T lambda
-        for r in range(3):
-            for c in range(3):
-                acc = 0.0
-                for j in range(n):
-                    acc += A[r, j] * A[c, j] / w[j]
-                K[r, c] = acc
+        _awa(A, w, K)
         ready[1] = 1 if _eliminate3(K, ws.LU, ws.piv, _PIVOT_TOL) else 0
         ready[0] = 1 if fixed else 0
         ready[3] = 0  # a new A: H to be factored again
