@@ -371,6 +371,27 @@ def test_runs_alone_spread_over_the_threads_keep_their_bits() -> None:
         assert np.array_equal(spread.metrics[name], values, equal_nan=True), name
 
 
+def test_simulate_keeps_the_scenario_output_interval_unless_told() -> None:
+    """``simulate`` without ``save`` keeps the rows ``[output] every`` asks for (the
+    station presets: one per 10 s), the rows of a full trajectory at those times."""
+    from stratoship.simulate import simulate
+
+    sc = scenario_preset("yang2019").with_changes(duration=2.0, output_every=0.5)
+    assert sc.keep_every == round(0.5 / sc.dt)
+    kept = simulate(sc, controller="smc", runs=2)
+    full = simulate(sc, controller="smc", runs=2, save=Trajectories(every=1))
+    np.testing.assert_allclose(kept.t, [0.0, 0.5, 1.0, 1.5, 2.0], rtol=0, atol=1e-12)
+    assert full.t.shape == (sc.n_steps + 1,)
+    assert kept.trajectories is not None
+    assert full.trajectories is not None
+    np.testing.assert_array_equal(kept.trajectories, full.trajectories[:, :: sc.keep_every])
+    for name, values in full.metrics.items():
+        np.testing.assert_array_equal(kept.metrics[name], values, err_msg=name)
+    # a scenario without [output] every keeps every sample
+    plain = simulate(sc.with_changes(output_every=0.0), controller="smc")
+    assert plain.t.shape == full.t.shape
+
+
 # ----------------------------------------------------------------------------- lean core
 
 

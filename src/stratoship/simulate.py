@@ -6,7 +6,7 @@ import numpy as np
 
 from stratoship.bounds import require_batch_memory
 from stratoship.control.base import ControlLaw
-from stratoship.engine import METRIC_NAMES, SavePolicy, run_batch
+from stratoship.engine import METRIC_NAMES, SavePolicy, Trajectories, run_batch
 from stratoship.engine.config import ACTUATOR_METRICS
 from stratoship.metrics import derived
 from stratoship.result import BatchResult
@@ -81,7 +81,10 @@ def simulate(
     nominal : bool
         Switch the uncertainty off.
     save : SavePolicy, optional
-        What to keep (default: every sample of every signal).
+        What to keep. Default: every signal at the scenario's output interval
+        (``Trajectories(every=scenario.keep_every)``: every sample unless the scenario
+        sets ``output_every``, its file's ``[output] every``; the station presets keep one
+        row per 10 s).
 
     Returns
     -------
@@ -91,9 +94,11 @@ def simulate(
     law = controller if isinstance(controller, ControlLaw) else scenario.law(controller)
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
+    if save is None:
+        save = Trajectories(every=scenario.keep_every)
     keep = getattr(save, "runs", None)
     require_batch_memory(runs=runs, n_steps=scenario.n_steps, substeps=scenario.substeps,
-                         every=1 if save is None else save.every,
+                         every=save.every,
                          kept=None if keep is None else len(keep))  # fmt: skip
     draws = draw(scenario, seed=seed, stop=runs, nominal=nominal)
     return simulate_draws(scenario, law, draws, save=save)
@@ -118,7 +123,7 @@ def simulate_draws(
     draws : Draws
         The runs' airships, initial states and targets (:func:`draw`).
     save : SavePolicy, optional
-        What to keep (default: every sample of every signal).
+        What to keep (default: as :func:`simulate`'s, the scenario's output interval).
     parallel : bool
         Spread the runs over the cores (default) or run them on the calling thread.
 
@@ -126,6 +131,8 @@ def simulate_draws(
     -------
     BatchResult
     """
+    if save is None:
+        save = Trajectories(every=scenario.keep_every)
     out = run_batch(
         plant=draws.params,
         nominal=scenario.params,

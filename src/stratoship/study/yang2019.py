@@ -1340,7 +1340,9 @@ def sensitivity(scenario: Scenario, *, seed: int = 0) -> list[dict[str, float | 
     )
     rows: list[dict[str, float | str]] = []
     for law_name, parameter, value_text, is_base, law in runs:
-        result = simulate(scenario, controller=law, runs=1, seed=seed)[0]
+        # every sample: the switching and decay rates read the whole trajectory
+        result = simulate(scenario, controller=law, runs=1, seed=seed,
+                          save=Trajectories(every=1))[0]  # fmt: skip
         metrics = comparison_metrics(result.t, result.data, law, scenario)
         if law_name == "fls-ftsmc":
             metrics.update(fls_approximation(result.t, result.data))
@@ -1698,7 +1700,8 @@ def reproduce(scenario: Scenario, *, out: Path, seed: int = 0, runs: int = 200) 
     online: dict[str, dict[str, float]] = {}
     arrays: dict[str, tuple[FloatArray, FloatArray]] = {}
     for law in LAWS:
-        result = simulate(scenario, controller=law, runs=1, seed=seed)[0]
+        result = simulate(scenario, controller=law, runs=1, seed=seed,
+                          save=Trajectories(every=1))[0]  # fmt: skip
         results[law] = result
         traj_path = _save_trajectory(result, out / f"trajectory_{law}.csv")
         json_path = out / f"metrics_{law}.json"
