@@ -45,6 +45,7 @@ from stratoship.guidance_filter import FilterLimits, fly
 
 __all__ = [
     "REFERENCES",
+    "VANE_MIN_WIND",
     "Circle",
     "FileTrajectory",
     "FixedTarget",
@@ -54,6 +55,7 @@ __all__ = [
     "WatchCircle",
     "Waypoints",
     "reference_from_dict",
+    "vane_gain",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -702,43 +704,123 @@ class FileTrajectory(Reference):
         return out
 
 
+#: The headings a watch circle can hold: the target's, or into the wind.
+WatchHeading = Literal["fixed", "wind"]
+#: Below this filtered wind speed (m/s) a weathervaning heading is held where it is: the
+#: direction of a near calm is noise.
+VANE_MIN_WIND: Final = 0.5
+
+
 @dataclass(frozen=True, slots=True)
 class WatchCircle(Reference):
     """Station keeping: the target held (as :class:`FixedTarget`), within a radius ``R``.
 
-    The airship is asked to hold the target exactly (the engine runs it as a constant
-    target, bit for bit); ``radius`` is the watch circle the station-keeping metric (the
-    fraction of time within ``R`` of the target) and the plots read
-    (:attr:`stratoship.Scenario.watch_radius`).
+    The airship is asked to hold the target's position exactly; ``radius`` is the watch
+    circle the station-keeping metric (the fraction of time within ``R`` of the target)
+    and the plots read (:attr:`stratoship.Scenario.watch_radius`).
+
+    The heading held is the target's (``heading = "fixed"``; the engine runs it as a
+    constant target, bit for bit) or into the wind (``heading = "wind"``, weathervaning:
+    Fossen & Strand 2001's weather-optimal heading, with the wind measured at the
+    airship). A weathervaning watch circle low-passes the earth-frame wind the airship
+    meets at each sample ``k`` (turbulence included, as an air-data system with GPS
+    measures it), ``w_f <- w_f + a (w_k - w_f)`` with ``a = 1 - exp(-dt / T)`` and
+    ``w_f = w_0`` at the first sample, and from the next sample on asks for the heading
+    ``psi_d = atan2(-w_f,y, -w_f,x)``, the nose into the filtered wind (held where
+    ``|w_f| <`` :data:`VANE_MIN_WIND`). The first sample's heading is the target's. The
+    reference's rates are zero: it moves over ``T``, far slower than the yaw loop.
 
     Parameters
     ----------
     radius : float
         The watch circle's radius ``R``, m (> 0).
+    heading : {"fixed", "wind"}
+        The heading held: the target's (default) or into the filtered wind.
+    heading_time_constant : float
+        The wind filter's time constant ``T``, s (> 0; default 300 s: it follows the
+        tides and the turning of a weather system, not the turbulence). Read with
+        ``heading = "wind"`` only.
+    start_into_wind : bool
+        With ``heading = "wind"``: the runs start weathervaned, as an airship arrives on
+        station. Each run's initial heading and target heading
+        (:func:`stratoship.simulate.draw`) become the nose into the wind at its start
+        point at ``t = 0`` (the uniform parts and the field, not the turbulence; kept
+        where that wind is below :data:`VANE_MIN_WIND`). Default false: the scenario's
+        headings. (A :class:`stratoship.Stepper` starts from the scenario's heading.)
     """
 
     kind: ClassVar[str] = "watch-circle"
     tracking: ClassVar[bool] = False
     station: ClassVar[bool] = True
     radius: float
+    heading: WatchHeading = "fixed"
+    heading_time_constant: float = 300.0
+    start_into_wind: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radius", number("reference.radius", self.radius, low=0.0))
+        if self.heading not in ("fixed", "wind"):
+            raise ValueError(f"reference.heading must be 'fixed' or 'wind', got {self.heading!r}")
+        object.__setattr__(
+            self, "heading_time_constant",
+            number("reference.heading_time_constant", self.heading_time_constant, low=0.0),
+        )  # fmt: skip
+        if not isinstance(self.start_into_wind, bool):
+            raise ValueError(
+                f"reference.start_into_wind must be true or false, got {self.start_into_wind!r}"
+            )
+        if self.start_into_wind and not self.vane:
+            raise ValueError(
+                "reference.start_into_wind = true needs reference.heading = 'wind', got "
+                f"heading = {self.heading!r}"
+            )
+
+    @property
+    def vane(self) -> bool:
+        """Whether the heading weathervanes (``heading = "wind"``)."""
+        return self.heading == "wind"
 
     def table(
         self, t: npt.ArrayLike, origin: npt.ArrayLike, *, eta0: npt.ArrayLike | None = None,
         nu0: npt.ArrayLike | None = None,
     ) -> FloatArray:  # fmt: skip
+        """The target, held (a weathervaning heading is the engine's, from the wind)."""
         return FixedTarget().table(t, origin)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "radius": self.radius}
+        out: dict[str, Any] = {"kind": self.kind, "radius": self.radius}
+        if self.vane:
+            out["heading"] = self.heading
+            out["heading_time_constant"] = self.heading_time_constant
+        if self.start_into_wind:
+            out["start_into_wind"] = True
+        return out
 
     @classmethod
     def from_section(cls, values: Mapping[str, Any], *, base: Path | None = None) -> Reference:
         if "radius" not in values:
             raise ValueError("reference.radius (m) is required with kind = 'watch-circle'")
         return super(WatchCircle, cls).from_section(values, base=base)
+
+
+def vane_gain(reference: Reference, dt: float) -> float:
+    """The weathervane filter's gain ``a = 1 - exp(-dt / T)`` per sample of ``dt`` s, or 0
+    for a reference that does not weathervane (what the engine reads as "off").
+
+    Parameters
+    ----------
+    reference : Reference
+    dt : float
+        The controller's sample time, s.
+
+    Returns
+    -------
+    float
+        In (0, 1) for a weathervaning :class:`WatchCircle`, else 0.
+    """
+    if isinstance(reference, WatchCircle) and reference.vane:
+        return -math.expm1(-dt / reference.heading_time_constant)
+    return 0.0
 
 
 #: The references by their ``kind``.

@@ -48,7 +48,7 @@ from stratoship.engine.config import (
     Trajectories,
     actuator_channels,
 )
-from stratoship.guidance import FixedTarget, Reference
+from stratoship.guidance import VANE_MIN_WIND, FixedTarget, Reference, vane_gain
 from stratoship.model.aero import AeroModel
 from stratoship.params import AirshipParams
 from stratoship.wind import Wind
@@ -911,7 +911,9 @@ def simulate_reference(
     save : SavePolicy, optional
         :class:`Trajectories` (default, every sample) or :class:`MetricsOnly` (no rows).
     reference : Reference, optional
-        What the run follows, laid out about ``eta_d`` (default: ``eta_d`` held).
+        What the run follows, laid out about ``eta_d`` (default: ``eta_d`` held); a
+        weathervaning :class:`~stratoship.guidance.WatchCircle` takes its heading from the
+        wind at the airship, filtered as the engine does (its own NumPy lines here).
     seed, run : int
         The campaign's root seed and this run's index: its turbulence
         (:func:`stratoship.wind.run_keys`), as the engine's.
@@ -981,16 +983,31 @@ def simulate_reference(
         uv, grid = wind_model.field.draw(seed, [run])
         fields = (uv[0], grid)
     path = WindPath(wind_model, int(run_keys(seed, [run])[0]), float(dt), fields)
+    # a weathervaning watch circle: the heading from the filtered wind at the airship
+    gain = vane_gain(reference, float(dt))
+    vane_psi = float(target[2])
+    w_f = np.zeros(2)
 
     for k in range(n_steps + 1):
         t = k * dt
-        obs = observe(k, dt, state, refs[k], e_dot_prev)
+        ref_k = refs[k]
+        if gain > 0.0:
+            ref_k = ref_k.copy()
+            ref_k[2] = vane_psi
+        obs = observe(k, dt, state, ref_k, e_dot_prev)
         raw = oracle.command(obs)
         out = force(controller, raw, obs, nominal=nominal, aero=aero, rho=rho)
         tau = np.clip(out.tau, -tau_max, tau_max)
         oracle.update(obs, raw)
         e_dot_prev = obs.e_dot
         path.sample(k, state)
+        if gain > 0.0:
+            here = path.at(t, state)
+            g3 = np.array([here.g[0], here.g[1], 0.0])
+            w_k = here.w + (J(float(state[2])) @ g3)[:2]  # what the log's wind_x, wind_y say
+            w_f = w_k.copy() if k == 0 else w_f + gain * (w_k - w_f)
+            if math.hypot(w_f[0], w_f[1]) >= VANE_MIN_WIND:
+                vane_psi = math.atan2(-w_f[1], -w_f[0])
         if act_plant is not None:
             here = path.at(t, state)
             g3 = np.array([here.g[0], here.g[1], 0.0])

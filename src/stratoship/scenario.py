@@ -1003,14 +1003,22 @@ def _yang2019_physical() -> Scenario:
     )  # fmt: skip
 
 
-def _station(name: str, description: str, wind: Wind, heading: float) -> Scenario:
+def _station(
+    name: str, description: str, wind: Wind, heading: float, *, vane: bool = False
+) -> Scenario:
     """24 h on a 1 km watch circle at the origin, held at ``heading`` (rad): into the mean
-    wind where it has one. (Across or with the wind the hull's Munk moment out-turns the
-    propellers above a few m/s: docs/station-keeping.md.)"""
+    wind where it has one; with ``vane``, into the wind measured at the airship, the runs
+    starting weathervaned (a wind that turns). (Across or with the wind the hull's Munk
+    moment out-turns the propellers above a few m/s: docs/station-keeping.md.)"""
     pose = (0.0, 0.0, heading)
+    circle = (
+        WatchCircle(radius=1000.0, heading="wind", start_into_wind=True)
+        if vane
+        else WatchCircle(radius=1000.0)
+    )
     return _haps20(
         name, description, "station", eta0=pose, nu0=(0.0, 0.0, 0.0), eta_d=pose,
-        duration=86400.0, reference=WatchCircle(radius=1000.0), wind=wind, output_every=10.0,
+        duration=86400.0, reference=circle, wind=wind, output_every=10.0,
     )  # fmt: skip
 
 
@@ -1045,9 +1053,11 @@ def _station_ble() -> Scenario:
         "station-ble",
         "Station keeping for 24 h within a 1 km watch circle: haps20 in an ERA5-trained wind "
         "field at 5,500 Pa (the Balloon Learning Environment's decoder, a field per run; "
-        "needs the ble extra), heading 0 (the field's wind turns); +-15 %.",
+        "needs the ble extra), the nose into the wind measured at the airship (filtered "
+        "over 300 s; each airship starts weathervaned); +-15 %.",
         Wind((), None, FieldSpec("ble", 5500.0)),
         0.0,
+        vane=True,
     )
 
 

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from stratoship.bounds import require_batch_memory
 from stratoship.control.base import ControlLaw
 from stratoship.engine import METRIC_NAMES, SavePolicy, Trajectories, run_batch
 from stratoship.engine.config import ACTUATOR_METRICS
+from stratoship.guidance import VANE_MIN_WIND, WatchCircle
 from stratoship.metrics import derived
+from stratoship.reference import field_sample
 from stratoship.result import BatchResult
 from stratoship.scenario import Scenario
 from stratoship.uncertainty import Draws, draw_runs
@@ -37,11 +41,37 @@ def draw(
     Returns
     -------
     Draws
+        With a watch circle that starts its runs weathervaned
+        (:attr:`stratoship.guidance.WatchCircle.start_into_wind`), each run's initial and
+        target heading point into the wind at its start point at ``t = 0``.
     """
-    return draw_runs(
+    draws = draw_runs(
         scenario.uncertainty_model, scenario.uncertainty, scenario.params, scenario.eta0,
         scenario.nu0, scenario.eta_d, seed=seed, start=start, stop=stop, nominal_only=nominal,
     )  # fmt: skip
+    ref = scenario.reference
+    if isinstance(ref, WatchCircle) and ref.start_into_wind:
+        draws = _weathervaned(scenario, draws)
+    return draws
+
+
+def _weathervaned(scenario: Scenario, draws: Draws) -> Draws:
+    """The draws with each run's initial and target heading into the wind it meets at its
+    start point at ``t = 0``: the uniform parts and its field (the engine's, drawn from the
+    same streams), without turbulence; kept where that wind is below ``VANE_MIN_WIND``."""
+    wind = scenario.wind
+    w = np.tile(wind.table(np.zeros(1))[0, 0:2], (draws.runs.shape[0], 1))
+    if wind.field is not None:
+        fields, grid = wind.field.draw(draws.seed, draws.runs)
+        for n in range(draws.runs.shape[0]):
+            w[n] += field_sample(fields[n], grid, 0.0, draws.eta0[n, 0], draws.eta0[n, 1])[0]
+    eta0 = draws.eta0.copy()
+    eta_d = draws.eta_d.copy()
+    speed = np.hypot(w[:, 0], w[:, 1])
+    into = np.arctan2(-w[:, 1], -w[:, 0])
+    eta0[:, 2] = np.where(speed >= VANE_MIN_WIND, into, eta0[:, 2])
+    eta_d[:, 2] = np.where(speed >= VANE_MIN_WIND, into, eta_d[:, 2])
+    return dataclasses.replace(draws, eta0=eta0, eta_d=eta_d)
 
 
 def draw_plants(scenario: Scenario, *, runs: int, seed: int, nominal: bool = False) -> np.ndarray:

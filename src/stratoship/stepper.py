@@ -15,6 +15,10 @@ the same errors, law, feed-forward, force mapping and actuator limits, and the l
 states a simulation logged, it gives the logged force of every sample, to the rounding of
 ``cos psi`` and ``sin psi``: the engine carries them from step to step, the stepper
 computes them from ``psi``.
+
+With a weathervaning watch circle (``[reference] heading = "wind"``) the heading it holds
+comes from the wind: pass the wind measured at the airship to each
+:meth:`Stepper.command` (``wind=``), and the stepper filters it as the engine does.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ import numpy.typing as npt
 from stratoship.control.base import ControlLaw, LawContext
 from stratoship.engine.codegen import announce_compile, core_function, law_functions, law_stepper
 from stratoship.engine.layout import N_CORE
+from stratoship.engine.wind_lanes import vane_step
+from stratoship.guidance import VANE_MIN_WIND, vane_gain
 from stratoship.scenario import Scenario
 
 __all__ = ["Stepper"]
@@ -63,6 +69,7 @@ class Stepper:
         self._reference = scenario.reference
         self._origin = np.array(scenario.eta_d, dtype=np.float64)
         self._tracking = bool(scenario.reference.tracking)
+        self._vane = vane_gain(scenario.reference, self.dt)  # 0: the target's heading
         # a reference model is an integral from t = 0: tabulated once over the horizon, at
         # the engine's sample times (the same table as a batch's), and read by row
         self._table: FloatArray | None = None
@@ -127,6 +134,7 @@ class Stepper:
         nu: npt.ArrayLike,
         *,
         heading: npt.ArrayLike | None = None,
+        wind: npt.ArrayLike | None = None,
     ) -> FloatArray:
         """The body force at this sample.
 
@@ -143,6 +151,11 @@ class Stepper:
             ``(cos psi, sin psi)`` as the engine carries them (an environment's
             ``info["heading"]``, :meth:`stratoship.engine.Batch.states`): the force is then
             the engine's own, bit for bit. Default: computed from ``psi``.
+        wind : array_like, shape (2,), optional
+            The earth-frame wind measured at the airship at this sample, m/s (an
+            environment's ``info["wind"]``; the engine's ``wind_x``, ``wind_y``). Required
+            with a weathervaning watch circle, whose next heading it sets; read by no
+            other reference.
 
         Returns
         -------
@@ -152,7 +165,8 @@ class Stepper:
         Raises
         ------
         ValueError
-            If a value is not finite or has the wrong shape.
+            If a value is not finite or has the wrong shape, or ``wind`` is missing under a
+            weathervaning watch circle.
         """
         x = self._x
         try:
@@ -175,6 +189,19 @@ class Stepper:
             raise ValueError(
                 f"t, eta, nu and heading must be finite, got {t!r}, {eta!r}, {nu!r}, {heading!r}"
             )
+        w_x = w_y = 0.0
+        if self._vane > 0.0:
+            if wind is None:
+                raise ValueError(
+                    "wind (the measured (w_x, w_y), m/s) is required: the scenario's watch "
+                    "circle weathervanes (reference.heading = 'wind')"
+                )
+            try:
+                w_x, w_y = (float(v) for v in np.asarray(wind, dtype=np.float64).reshape(2))
+            except (TypeError, ValueError):
+                raise ValueError(f"wind must be 2 numbers (w_x, w_y), got {wind!r}") from None
+            if not (math.isfinite(w_x) and math.isfinite(w_y)):
+                raise ValueError(f"wind must be finite, got {wind!r}")
         if self._tracking:
             self._ref[0] = self._reference_at(t)
         args = (self.k, t, x, carried, self._ref, *self._model, self._tracking, self.dt,
@@ -189,5 +216,7 @@ class Stepper:
             step = self._step = fn.overloads[fn.signatures[0]].entry_point
         else:
             step(*args)
+        if self._vane > 0.0:  # the heading of the next sample, from this sample's wind
+            vane_step(self._W, self.k, w_x, w_y, self._vane, VANE_MIN_WIND)
         self.k += 1
         return self._tau.copy()

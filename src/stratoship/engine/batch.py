@@ -66,7 +66,7 @@ from stratoship.engine.config import (
     actuator_channels,
 )
 from stratoship.engine.layout import N_CORE, X
-from stratoship.guidance import FixedTarget, Reference
+from stratoship.guidance import VANE_MIN_WIND, FixedTarget, Reference, vane_gain
 from stratoship.model.aero import AERO_DEFAULT, AeroModel
 from stratoship.params import PARAM_NAMES, AirshipParams
 from stratoship.wind import Wind, run_keys
@@ -165,8 +165,10 @@ def _signals(
     n_runs: int,
     *,
     station: bool = False,
+    vane: float = 0.0,
 ) -> Signals:
-    """The kernel's time tables and wind inputs (:data:`stratoship.engine.config.Signals`)."""
+    """The kernel's time tables and wind inputs (:data:`stratoship.engine.config.Signals`);
+    ``vane`` the weathervane's filter gain (:func:`stratoship.guidance.vane_gain`)."""
     if not isinstance(wind, Wind):
         values = tuple(wind)
         if len(values) != 2:
@@ -197,7 +199,8 @@ def _signals(
         _disturbance_table(disturbance, dt, n_steps, substeps), tracking, ref_tab,
         not wind.is_zero, wind_tab, not wind.is_constant, turb is not None, turb_par,
         int(turb_every), keys, wind.field is not None, np.ascontiguousarray(fields),
-        np.ascontiguousarray(field_grid, dtype=np.float64), station,
+        np.ascontiguousarray(field_grid, dtype=np.float64), station, float(vane),
+        float(VANE_MIN_WIND),
     )  # fmt: skip
 
 
@@ -796,7 +799,7 @@ def start_batch(
     signals = _signals(
         wind, disturbance, tracking, ref_tab, float(dt), int(n_steps), int(substeps), seed,
         np.arange(n_runs) if runs is None else runs, n_runs,
-        station=bool(getattr(reference, "station", False)),
+        station=bool(getattr(reference, "station", False)), vane=vane_gain(reference, float(dt)),
     )  # fmt: skip
     grid = Grid(
         float(dt), int(n_steps), int(substeps), int(every), float(limits.max_speed),

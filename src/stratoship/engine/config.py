@@ -295,11 +295,14 @@ Model = namedtuple("Model", ["p_hat", "rho", "aero_kind", "aero_c", "aero_table"
 #: turbulence sample), each run's noise key ``wind_keys`` (n_runs, uint64) and the wind
 #: field (``field_on``; ``fields``, (n_runs, nx, ny, nt, 2) m/s; ``field_grid`` = (x0, dx,
 #: nx, y0, dy, ny, t0, dt, nt), m and s); ``station``: estimate the 95th percentile of the
-#: excursion (a watch-circle reference).
+#: excursion (a watch-circle reference); ``vane_gain``, ``vane_min``: a weathervaning
+#: watch circle's filter gain per sample (0: the heading is the target's) and the filtered
+#: wind below which its heading is held, m/s (:class:`stratoship.guidance.WatchCircle`).
 Signals = namedtuple(
     "Signals",
     ["dist_tab", "tracking", "ref_tab", "wind_on", "wind_tab", "wind_full", "turb_on",
-     "turb_par", "turb_every", "wind_keys", "field_on", "fields", "field_grid", "station"],
+     "turb_par", "turb_every", "wind_keys", "field_on", "fields", "field_grid", "station",
+     "vane_gain", "vane_min"],
 )  # fmt: skip
 #: The actuators, shared by every run of a batch (``on`` False: none, the ``tau_max`` clip
 #: only, and every other field an empty placeholder of the same numba type): ``pack`` the

@@ -76,7 +76,7 @@ from stratoship.engine.lanes import (
 from stratoship.engine.layout import CODE, K1, SP, ST, TAU, D, U, X
 from stratoship.engine.layout import C as COS
 from stratoship.engine.layout import S as SIN
-from stratoship.engine.wind_lanes import field_lanes, wind_sample_lanes
+from stratoship.engine.wind_lanes import field_lanes, vane_lanes, wind_sample_lanes
 from stratoship.model.aero import AERO_DEFAULT  # noqa: F401  (the lean core's aero_kind)
 from stratoship.model.airship import mass_matrix
 
@@ -188,6 +188,9 @@ def run_groups_serial(
     fields = signals.fields
     field_grid = signals.field_grid
     station = signals.station
+    vane_gain = signals.vane_gain
+    vane_min = signals.vane_min
+    vane_on = vane_gain > 0.0
     rho = model.rho
     aero_c = model.aero_c
     aero_table = model.aero_table
@@ -246,6 +249,8 @@ def run_groups_serial(
             wind_sample_lanes(W, L, runs, k, dt, n_steps, wind_on, wind_tab[w_row, 0],
                               wind_tab[w_row, 1], field_on, turb_on, turb_par, turb_every,
                               wind_keys)  # fmt: skip
+            if vane_on:  # a weathervaning watch circle: the heading of the next sample
+                vane_lanes(W, L, k, vane_gain, vane_min)
             # where the step starts in its turbulence interval (0 without turbulence)
             phase = (k % turb_every) / turb_every if turb_on else 0.0
             # ---- actuators: the demand allocated; tau becomes the force they deliver

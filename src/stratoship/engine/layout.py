@@ -108,6 +108,7 @@ CORE: Final = Blocks(
         ("stage_pos", 2),  # the RK4 stage's (x, y), m (a wind field varies in space)
         ("field", 6),  # the wind field's w, its rate along the path, the air's acceleration
         ("p2", 10),  # P-square markers of the excursion's 95th percentile: heights, positions
+        ("vane", 2),  # a weathervaning watch circle's filtered wind (w_x, w_y), m/s
     ]
 )  # fmt: skip
 
@@ -155,6 +156,7 @@ TURB_AT: Final = CORE["turb_at"]
 SP: Final = CORE["stage_pos"]
 FIELD: Final = CORE["field"]
 P2: Final = CORE["p2"]
+VANE: Final = CORE["vane"]
 #: Where a law's own fixed-size blocks start.
 N_CORE: Final = CORE.end
 

@@ -24,10 +24,12 @@ from stratoship.engine.layout import (
     M_WIND_MAX,
     M_WIND_MEAN,
     MET,
+    REF,
     TURB_AT,
     TURB_NEXT,
     TURB_NOW,
     TURB_X,
+    VANE,
     WIND_NOW,
     C,
     S,
@@ -35,7 +37,7 @@ from stratoship.engine.layout import (
     V,
 )
 
-__all__ = ["field_lanes", "wind_sample_lanes"]
+__all__ = ["field_lanes", "vane_lanes", "vane_step", "wind_sample_lanes"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -283,3 +285,41 @@ def wind_sample_lanes(
         if k < n_steps:
             W[(MET + M_WIND_MEAN) * L + n] += speed * dt
             W[(MET + M_TURB_SIGMA) * L + n] += 0.5 * (g_u * g_u + g_v * g_v) * dt
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def vane_lanes(W: FloatArray, L: int, k: int, gain: float, w_min: float) -> None:
+    """A weathervaning watch circle at sample ``k``, after the wind at the sample: every
+    lane's heading for the next sample (:class:`stratoship.guidance.WatchCircle`).
+
+    The wind measured at the airship (``WIND_NOW``) is low-passed,
+    ``w_f <- w_f + gain (w - w_f)`` (``w_f = w`` at ``k = 0``), and the reference heading
+    becomes ``atan2(-w_f,y, -w_f,x)``, the nose into it, unless ``|w_f| < w_min`` (m/s),
+    where the heading is held.
+    """
+    for n in range(L):
+        w_x = W[WIND_NOW * L + n]
+        w_y = W[(WIND_NOW + 1) * L + n]
+        if k == 0:
+            f_x = w_x
+            f_y = w_y
+        else:
+            f_x = W[VANE * L + n]
+            f_y = W[(VANE + 1) * L + n]
+            f_x += gain * (w_x - f_x)
+            f_y += gain * (w_y - f_y)
+        W[VANE * L + n] = f_x
+        W[(VANE + 1) * L + n] = f_y
+        if f_x * f_x + f_y * f_y >= w_min * w_min:
+            W[(REF + 2) * L + n] = math.atan2(-f_y, -f_x)
+
+
+@njit(cache=True, error_model="numpy")
+def vane_step(
+    W: FloatArray, k: int, w_x: float, w_y: float, gain: float, w_min: float
+) -> None:  # pragma: no cover  (compiled; tests/test_stepper.py checks it against a batch)
+    """:func:`vane_lanes` for one controller (:class:`stratoship.Stepper`), the wind
+    ``(w_x, w_y)`` (m/s, earth frame) measured at its sample ``k``."""
+    W[WIND_NOW] = w_x
+    W[WIND_NOW + 1] = w_y
+    vane_lanes(W, 1, k, gain, w_min)
