@@ -11,11 +11,15 @@ reference model and arrives. docs/guidance.md reports the measured numbers.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import tomli_w
 from scipy.interpolate import CubicSpline
 from scipy.linalg import expm
 
@@ -24,15 +28,19 @@ from conftest import COL, PLANT, YANG2019
 from stratoship.control.registry import BUILTIN_LAWS, law_class
 from stratoship.engine import Trajectories, run_batch
 from stratoship.guidance import (
+    VANE_MIN_WIND,
     FileTrajectory,
     ReferenceModel,
     WatchCircle,
     Waypoints,
     reference_from_dict,
+    vane_gain,
 )
 from stratoship.guidance_filter import cascade_gains
 from stratoship.reference import simulate_reference
 from stratoship.scenario import Scenario, ScenarioError
+from stratoship.simulate import draw
+from stratoship.wind import MeanWind, Tide, Turbulence, Wind
 
 ETA0 = (150.0, 50.0, 0.001)
 NU0 = (8.0, 3.0, 0.0)
@@ -283,6 +291,148 @@ def test_the_watch_circle_flies_the_constant_targets_bits() -> None:
     assert back.watch_radius == 50.0
 
 
+# ------------------------------------------------------ a weathervaning watch circle
+
+#: A wind that turns round once in 200 s (a 6 m/s rotating tide on 2 m/s along x), with
+#: turbulence: the paper's airship on a weathervaning watch circle for 120 s.
+TURNING = Wind(
+    (MeanWind((2.0, 0.0), where="wind"), Tide((6.0, 0.0), 200.0, 0.0, where="wind.tides[0]"),
+     Tide((0.0, 6.0), 200.0, -math.pi / 2, where="wind.tides[1]")),
+    Turbulence(sigma=0.5),
+)  # fmt: skip
+VANE = WatchCircle(radius=100.0, heading="wind", heading_time_constant=20.0)
+
+
+def _vane_scenario(duration: float = 120.0) -> Scenario:
+    return ss.scenario_preset("yang2019").with_changes(
+        wind=TURNING, reference=VANE, duration=duration, eta0=(0.0, 0.0, 0.0),
+        eta_d=(0.0, 0.0, 0.0), nu0=(0.0, 0.0, 0.0),
+    )  # fmt: skip
+
+
+def _filtered_headings(run: ss.SimulationResult, gain: float, psi0: float) -> np.ndarray:
+    """The heading asked for at each sample, recomputed from the logged wind: the filter of
+    :class:`WatchCircle`'s docstring, in plain NumPy."""
+    w = run.data[:, [COL["wind_x"], COL["wind_y"]]]
+    out = np.empty(w.shape[0])
+    out[0] = psi0
+    f = w[0].copy()
+    for k in range(1, w.shape[0]):
+        out[k] = math.atan2(-f[1], -f[0]) if math.hypot(*f) >= VANE_MIN_WIND else out[k - 1]
+        f = f + gain * (w[k] - f)
+    return out
+
+
+def test_the_vane_heads_into_the_filtered_wind_it_measured() -> None:
+    sc = _vane_scenario()
+    run = ss.simulate(sc, controller="smc", seed=3)[0]
+    assert run.ok
+    asked = run.data[:, COL["psi"]] - run.data[:, COL["e_psi"]]
+    expected = _filtered_headings(run, vane_gain(VANE, sc.dt), 0.0)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (asked - expected))), 0.0, atol=1e-12)
+    # the wind turned round, and the heading asked for with it
+    turned = np.unwrap(expected)
+    assert turned.max() - turned.min() > math.pi
+    assert vane_gain(VANE, sc.dt) == pytest.approx(1.0 - math.exp(-sc.dt / 20.0), rel=1e-15)
+    assert vane_gain(WatchCircle(radius=100.0), sc.dt) == 0.0
+
+
+def test_the_engine_weathervanes_as_the_numpy_reference_does() -> None:
+    sc = _vane_scenario(30.0)
+    law = sc.law("smc")
+    d = draw(sc, seed=3, stop=1)
+    kw: dict[str, Any] = dict(
+        nominal=sc.params, controller=law, aero=sc.aero, disturbance=sc.disturbance,
+        eta0=d.eta0[0], nu0=d.nu0[0], eta_d=d.eta_d[0], rho=sc.rho, duration=sc.duration,
+        dt=sc.dt, substeps=sc.substeps, wind=sc.wind, limits=sc.limits, reference=sc.reference,
+    )  # fmt: skip
+    plant = ss.AirshipParams.from_array(d.params[0])
+    engine = run_batch(plant=[plant], save=Trajectories(), seed=3, runs=[0], **kw)
+    ref = simulate_reference(plant=plant, seed=3, run=0, **kw).trajectory
+    for name in ("x", "y", "psi", "u", "v", "r", "e_psi", "tau_u", "tau_v", "tau_r"):
+        a, b = engine.trajectories[0][:, COL[name]], ref[:, COL[name]]
+        scale = max(1.0, float(np.abs(b).max()))
+        np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-8 * scale, err_msg=name)
+
+
+def test_the_stepper_weathervanes_as_the_engine_given_the_wind() -> None:
+    sc = _vane_scenario()
+    run = ss.simulate(sc, controller="smc", seed=3)[0]
+    stepper = ss.Stepper(sc, controller="smc")
+    state = [COL[c] for c in ("x", "y", "psi", "u", "v", "r")]
+    wind = [COL["wind_x"], COL["wind_y"]]
+    taus = np.array(
+        [
+            stepper.command(t, row[state[:3]], row[state[3:]], wind=row[wind])
+            for t, row in zip(run.t, run.data, strict=True)
+        ]
+    )
+    logged = run.data[:, [COL["tau_u"], COL["tau_v"], COL["tau_r"]]]
+    scale = np.maximum(np.linalg.norm(logged, axis=1), 1.0)  # tau = 0 at t = 0: on target
+    assert np.max(np.linalg.norm(taus - logged, axis=1) / scale) <= 1e-12
+    stepper.reset()
+    with pytest.raises(ValueError, match=r"^wind \(the measured \(w_x, w_y\), m/s\) is required"):
+        stepper.command(0.0, run.data[0, state[:3]], run.data[0, state[3:]])
+    with pytest.raises(ValueError, match="wind must be finite"):
+        stepper.command(0.0, run.data[0, state[:3]], run.data[0, state[3:]], wind=[1.0, math.nan])
+    with pytest.raises(ValueError, match="wind must be 2 numbers"):
+        stepper.command(0.0, run.data[0, state[:3]], run.data[0, state[3:]], wind=[1.0])
+
+
+def test_a_weathervaning_start_points_every_run_into_its_wind() -> None:
+    base = ss.scenario_preset("yang2019").with_changes(
+        reference=WatchCircle(radius=100.0, heading="wind", start_into_wind=True)
+    )
+    sc = base.with_changes(wind=Wind((MeanWind((3.0, -4.0), where="wind"),)))
+    d = draw(sc, seed=5, stop=3)
+    np.testing.assert_allclose(d.eta0[:, 2], math.atan2(4.0, -3.0), rtol=0.0, atol=1e-15)
+    np.testing.assert_allclose(d.eta_d[:, 2], math.atan2(4.0, -3.0), rtol=0.0, atol=1e-15)
+    plain = draw(sc.with_changes(reference=VANE), seed=5, stop=3)
+    np.testing.assert_array_equal(d.eta0[:, :2], plain.eta0[:, :2])
+    np.testing.assert_array_equal(d.params, plain.params)
+    # below VANE_MIN_WIND the scenario's headings are kept
+    calm = base.with_changes(wind=Wind((MeanWind((0.3, 0.0), where="wind"),)))
+    d_calm = draw(calm, seed=5, stop=3)
+    np.testing.assert_array_equal(d_calm.eta0, draw(calm.with_changes(reference=VANE), seed=5,
+                                                    stop=3).eta0)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        ({"heading": "upwind"}, ("reference.heading", "'upwind'")),
+        ({"heading_time_constant": -60.0}, ("reference.heading_time_constant", "-60")),
+        ({"start_into_wind": "yes"}, ("reference.start_into_wind", "'yes'")),
+    ],
+)
+def test_a_bad_vane_in_a_scenario_file_exits_2_with_one_line(
+    change: dict[str, Any], words: tuple[str, ...], tmp_path: Path
+) -> None:
+    data = tomllib.loads(_vane_scenario(1.0).to_toml())
+    data["reference"].update(change)
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps(data))
+    proc = subprocess.run(
+        [sys.executable, "-m", "stratoship", "simulate", "--scenario", str(path), "--out",
+         str(tmp_path / "out")], cwd=tmp_path, capture_output=True, text=True, timeout=600,
+        check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("stratoship: error: "), proc.stderr
+    for word in words:
+        assert word in lines[0], proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_fixed_heading_watch_circle_writes_no_vane_keys() -> None:
+    assert WatchCircle(radius=5.0).to_dict() == {"kind": "watch-circle", "radius": 5.0}
+    vane = WatchCircle(radius=5.0, heading="wind", heading_time_constant=60.0,
+                       start_into_wind=True)  # fmt: skip
+    assert reference_from_dict(vane.to_dict()) == vane
+
+
 # ------------------------------------------------------------ TOML and bad input rules
 
 
@@ -332,6 +482,30 @@ def test_a_trajectory_file_round_trips_by_its_path(tmp_path: Path) -> None:
         ({"kind": "watch-circle"}, "reference.radius .* is required"),
         ({"kind": "watch-circle", "radius": -5.0}, "reference.radius must be > 0, got -5"),
         ({"kind": "watch-circle", "radius": 5.0, "R": 5.0}, "unknown key 'reference.R'"),
+        (
+            {"kind": "watch-circle", "radius": 5.0, "heading": "upwind"},
+            "reference.heading must be 'fixed' or 'wind', got 'upwind'",
+        ),
+        (
+            {"kind": "watch-circle", "radius": 5.0, "heading": "wind", "heading_time_constant": 0},
+            "reference.heading_time_constant must be > 0, got 0",
+        ),
+        (
+            {"kind": "watch-circle", "radius": 5.0, "heading_time_constant": math.nan},
+            "reference.heading_time_constant must be finite",
+        ),
+        (
+            {"kind": "watch-circle", "radius": 5.0, "heading_time_constant": "slow"},
+            "reference.heading_time_constant must be a number",
+        ),
+        (
+            {"kind": "watch-circle", "radius": 5.0, "heading": "wind", "start_into_wind": 1},
+            "reference.start_into_wind must be true or false, got 1",
+        ),
+        (
+            {"kind": "watch-circle", "radius": 5.0, "start_into_wind": True},
+            "reference.start_into_wind = true needs reference.heading = 'wind'",
+        ),
         ({"kind": "trajectory"}, "reference.file is required"),
         ({"kind": "trajectory", "file": 3}, "reference.file must be a file path"),
         ({"kind": "trajectory", "file": "a.csv", "x": [1]}, "unknown key 'reference.x'"),

@@ -152,10 +152,9 @@ class Stepper:
             ``info["heading"]``, :meth:`stratoship.engine.Batch.states`): the force is then
             the engine's own, bit for bit. Default: computed from ``psi``.
         wind : array_like, shape (2,), optional
-            The earth-frame wind measured at the airship at this sample, m/s (an
-            environment's ``info["wind"]``; the engine's ``wind_x``, ``wind_y``). Required
-            with a weathervaning watch circle, whose next heading it sets; read by no
-            other reference.
+            The earth-frame wind measured at the airship at this sample, m/s (what a
+            simulation logs as ``wind_x``, ``wind_y``). Required with a weathervaning watch
+            circle, whose next heading it sets; read by no other reference.
 
         Returns
         -------
