@@ -7,9 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from stratoship.scenario import Scenario, scenario_preset
-from stratoship.study.station import SUMMARY_COLUMNS, summarise
+from stratoship.study.station import (
+    SUMMARY_COLUMNS,
+    run_station_study,
+    summarise,
+    write_station_study,
+)
 from test_cli import run_cli, run_many
 
 
@@ -82,3 +88,22 @@ def test_bad_study_input_exits_2_with_one_line(tmp_path: Path) -> None:
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1, f"{name}: {r.explain()}"
         assert expected[name] in lines[0], f"{name}: {r.explain()}"
+
+
+def test_a_study_flown_in_parts_is_written_as_the_study_flown_at_once(tmp_path: Path) -> None:
+    kw = {"runs": 2, "laws": ["pid"], "duration": 30.0, "seed": 3}
+    run_station_study(tmp_path / "once", presets=["station-calm", "station-windy"], **kw)
+    for name in ("station-calm", "station-windy"):
+        run_station_study(tmp_path / name, presets=[name], **kw)
+    parts = pd.concat(
+        [pd.read_csv(tmp_path / name / "runs.csv") for name in ("station-calm", "station-windy")],
+        ignore_index=True,
+    )
+    write_station_study(tmp_path / "merged", parts, seed=3, duration=30.0)
+    for name in ("runs.csv", "summary.csv", "summary.md"):
+        assert (tmp_path / "merged" / name).read_text() == (tmp_path / "once" / name).read_text()
+    assert (tmp_path / "merged" / "track.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="the same runs"):
+        write_station_study(tmp_path / "bad", parts.iloc[1:], seed=3, duration=30.0)
+    with pytest.raises(ValueError, match=r"needs the columns \['law'\]"):
+        write_station_study(tmp_path / "bad", parts.drop(columns=["law"]), seed=3)

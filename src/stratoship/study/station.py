@@ -35,7 +35,7 @@ from stratoship.study.compare import compared_laws, law_label
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["PRESETS", "SUMMARY_COLUMNS", "run_station_study", "summarise"]
+__all__ = ["PRESETS", "SUMMARY_COLUMNS", "run_station_study", "summarise", "write_station_study"]
 
 #: The station presets the study flies by default.
 PRESETS: Final[tuple[str, ...]] = ("station-calm", "station-windy", "station-ble")
@@ -136,8 +136,53 @@ def run_station_study(
             frame.insert(0, "preset", preset)
             frames.append(frame.drop(columns=["controller"]))
             say(f"{preset}: {law} flown ({runs} runs)")
-    out.mkdir(parents=True, exist_ok=True)
     table = pd.concat(frames, ignore_index=True)
+    return write_station_study(out, table, seed=seed, duration=duration)
+
+
+def write_station_study(
+    out: Path, table: pd.DataFrame, *, seed: int = 0, duration: float | None = None
+) -> list[Path]:
+    """Write a study's files into ``out`` from its per-run table; the paths written.
+
+    :func:`run_station_study`'s second half, on its own so that a study flown in parts
+    (presets flown apart, on other machines or at other times, with the same seed and
+    run count) is written as one: ``pd.concat`` of their ``runs.csv`` tables
+    (``pandas.read_csv``), then this. The figures' track is flown again (run 0 of the best
+    law in the last preset of the table).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+    table : pandas.DataFrame
+        One row per preset, law and run (a ``runs.csv``): columns ``preset``, ``law``,
+        ``run``, ``status`` and the metrics.
+    seed : int
+        The seed the runs were flown with.
+    duration : float, optional
+        The shortened horizon they were flown over, s (default: the presets' 24 h).
+
+    Returns
+    -------
+    list of pathlib.Path
+
+    Raises
+    ------
+    ValueError
+        A table without the study's columns, or with presets flown at different run counts.
+    """
+    missing = [c for c in ("preset", "law", "run", "status") if c not in table.columns]
+    if missing:
+        raise ValueError(f"the study's table needs the columns {missing}")
+    presets = list(dict.fromkeys(table["preset"]))
+    counts = table.groupby(["preset", "law"], sort=False)["run"].count()
+    if counts.empty or counts.nunique() != 1:
+        raise ValueError(
+            f"every preset and law must have flown the same runs, got {counts.to_dict()}"
+        )
+    runs = int(counts.iloc[0])
+    scenarios = {name: _scenario(name, duration) for name in presets}
+    out.mkdir(parents=True, exist_ok=True)
     paths = {"runs.csv": out / "runs.csv", "summary.csv": out / "summary.csv"}
     table.to_csv(paths["runs.csv"], index=False, float_format="%.17g")
     summary = summarise(table)
