@@ -317,7 +317,7 @@ def vane_lanes(W: FloatArray, L: int, k: int, gain: float, w_min: float) -> None
 @njit(cache=True, error_model="numpy")
 def vane_step(
     W: FloatArray, k: int, w_x: float, w_y: float, gain: float, w_min: float
-) -> None:  # pragma: no cover  (compiled; tests/test_stepper.py checks it against a batch)
+) -> None:  # pragma: no cover  (compiled; tests/test_guidance.py checks it against a batch)
     """:func:`vane_lanes` for one controller (:class:`stratoship.Stepper`), the wind
     ``(w_x, w_y)`` (m/s, earth frame) measured at its sample ``k``."""
     W[WIND_NOW] = w_x
