@@ -107,3 +107,28 @@ def test_a_study_flown_in_parts_is_written_as_the_study_flown_at_once(tmp_path: 
         write_station_study(tmp_path / "bad", parts.iloc[1:], seed=3, duration=30.0)
     with pytest.raises(ValueError, match=r"needs the columns \['law'\]"):
         write_station_study(tmp_path / "bad", parts.drop(columns=["law"]), seed=3)
+    with pytest.raises(ValueError, match="a run is in the table twice"):
+        write_station_study(tmp_path / "bad", pd.concat([parts, parts]), seed=3)
+    # the command: --merge writes the parts as one, and refuses what is not a study
+    calm, windy = (str(tmp_path / name) for name in ("station-calm", "station-windy"))
+    merged = tmp_path / "cli-merged"
+    jobs = {
+        "merge": ["study", "station-keeping", "--merge", f"{calm},{windy}", "--seed", "3",
+                  "--duration", "30", "--out", str(merged)],
+        "missing": ["study", "station-keeping", "--merge", str(tmp_path / "nowhere"), "--out",
+                    str(tmp_path / "m1")],
+        "twice": ["study", "station-keeping", "--merge", f"{calm},{calm}", "--seed", "3",
+                  "--out", str(tmp_path / "m2")],
+    }  # fmt: skip
+    results = run_many(jobs, tmp_path)
+    assert results["merge"].rc == 0, results["merge"].explain()
+    for name in ("runs.csv", "summary.csv", "summary.md"):
+        assert (merged / name).read_text() == (tmp_path / "once" / name).read_text()
+    for job, words in (("missing", "has no runs.csv"), ("twice", "a run is in the table twice")):
+        r = results[job]
+        assert r.rc == 2, f"{job}: {r.explain()}"
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1, f"{job}: {r.explain()}"
+        assert words in lines[0], f"{job}: {r.explain()}"
+    assert not (tmp_path / "m1").exists()
+    assert not (tmp_path / "m2").exists()

@@ -551,10 +551,21 @@ def study_station_keeping(
         typer.Option("--duration", help="Shorten each preset's 24 h, s (a quick look)."),
     ] = None,
     html: HtmlOpt = False,
+    merge: Annotated[
+        str | None,
+        typer.Option(
+            "--merge",
+            help="Comma-separated study folders flown in parts (the same --seed and run "
+            "count): write them as one study into --out, flying nothing.",
+        ),
+    ] = None,
 ) -> None:
     """Does each law keep haps20 on station, at what energy per day (docs/station-keeping.md)."""
     from stratoship.study.station import run_station_study
 
+    if merge is not None:
+        _merge_station_studies(merge, out, seed=seed, duration=duration, html=html)
+        return
     if runs < 1:
         raise InputError(f"--runs must be >= 1, got {runs}")
     if seed < 0:
@@ -577,6 +588,46 @@ def study_station_keeping(
 
     written = run_station_study(out, runs=runs, laws=names, presets=chosen, seed=seed,
                                 duration=duration, say=say)  # fmt: skip
+    for path in written:
+        typer.echo(str(path))
+    if html:
+        typer.echo(str(_write_html(out, title="Station keeping")))
+
+
+def _merge_station_studies(
+    merge: str, out: Path, *, seed: int, duration: float | None, html: bool
+) -> None:
+    """``study station-keeping --merge A,B``: the parts' ``runs.csv`` written as one study."""
+    import pandas as pd
+
+    from stratoship.study.station import check_station_table, write_station_study
+
+    if seed < 0:
+        raise InputError(f"--seed must be >= 0, got {seed}")
+    if duration is not None and not duration > 0.0:
+        raise InputError(f"--duration must be > 0, got {duration}")
+    folders = [Path(p.strip()) for p in merge.split(",") if p.strip()]
+    if not folders:
+        raise InputError("--merge: give at least one study folder")
+    tables = []
+    for folder in folders:
+        path = folder / "runs.csv"
+        if not path.is_file():
+            raise InputError(f"--merge: {str(folder)!r} has no runs.csv (not a study folder)")
+        try:
+            tables.append(pd.read_csv(path))
+        except (ValueError, OSError) as exc:
+            raise InputError(f"--merge: cannot read {str(path)!r}: {exc}") from None
+    table = pd.concat(tables, ignore_index=True)
+    try:
+        presets, _ = check_station_table(table)
+    except ValueError as exc:
+        raise InputError(f"--merge: {exc}") from None
+    for name in presets:
+        if name not in PRESET_NAMES:
+            raise InputError(f"--merge: {name!r} in runs.csv is not a preset")
+    _prepare_out(out)
+    written = write_station_study(out, table, seed=seed, duration=duration)
     for path in written:
         typer.echo(str(path))
     if html:

@@ -35,7 +35,14 @@ from stratoship.study.compare import compared_laws, law_label
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["PRESETS", "SUMMARY_COLUMNS", "run_station_study", "summarise", "write_station_study"]
+__all__ = [
+    "PRESETS",
+    "SUMMARY_COLUMNS",
+    "check_station_table",
+    "run_station_study",
+    "summarise",
+    "write_station_study",
+]
 
 #: The station presets the study flies by default.
 PRESETS: Final[tuple[str, ...]] = ("station-calm", "station-windy", "station-ble")
@@ -140,6 +147,30 @@ def run_station_study(
     return write_station_study(out, table, seed=seed, duration=duration)
 
 
+def check_station_table(table: pd.DataFrame) -> tuple[list[str], int]:
+    """The presets of a study's per-run table, in order, and its runs per preset and law.
+
+    Raises
+    ------
+    ValueError
+        A table without the study's columns, with a run in it twice, or with presets and
+        laws flown at different run counts.
+    """
+    missing = [c for c in ("preset", "law", "run", "status") if c not in table.columns]
+    if missing:
+        raise ValueError(f"the study's table needs the columns {missing}")
+    twice = table.duplicated(["preset", "law", "run"])
+    if twice.any():
+        first = table.loc[twice, ["preset", "law", "run"]].iloc[0].tolist()
+        raise ValueError(f"a run is in the table twice (preset, law, run): {first}")
+    counts = table.groupby(["preset", "law"], sort=False)["run"].count()
+    if counts.empty or counts.nunique() != 1:
+        raise ValueError(
+            f"every preset and law must have flown the same runs, got {counts.to_dict()}"
+        )
+    return list(dict.fromkeys(table["preset"])), int(counts.iloc[0])
+
+
 def write_station_study(
     out: Path, table: pd.DataFrame, *, seed: int = 0, duration: float | None = None
 ) -> list[Path]:
@@ -169,18 +200,10 @@ def write_station_study(
     Raises
     ------
     ValueError
-        A table without the study's columns, or with presets flown at different run counts.
+        A table without the study's columns, with a run in it twice, or with presets flown
+        at different run counts.
     """
-    missing = [c for c in ("preset", "law", "run", "status") if c not in table.columns]
-    if missing:
-        raise ValueError(f"the study's table needs the columns {missing}")
-    presets = list(dict.fromkeys(table["preset"]))
-    counts = table.groupby(["preset", "law"], sort=False)["run"].count()
-    if counts.empty or counts.nunique() != 1:
-        raise ValueError(
-            f"every preset and law must have flown the same runs, got {counts.to_dict()}"
-        )
-    runs = int(counts.iloc[0])
+    presets, runs = check_station_table(table)
     scenarios = {name: _scenario(name, duration) for name in presets}
     out.mkdir(parents=True, exist_ok=True)
     paths = {"runs.csv": out / "runs.csv", "summary.csv": out / "summary.csv"}
