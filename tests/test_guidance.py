@@ -431,6 +431,8 @@ def test_a_fixed_heading_watch_circle_writes_no_vane_keys() -> None:
     vane = WatchCircle(radius=5.0, heading="wind", heading_time_constant=60.0,
                        start_into_wind=True)  # fmt: skip
     assert reference_from_dict(vane.to_dict()) == vane
+    unread = WatchCircle(radius=5.0, heading_time_constant=60.0)  # given, so written back
+    assert reference_from_dict(unread.to_dict()) == unread
 
 
 # ------------------------------------------------------------ TOML and bad input rules

@@ -791,6 +791,7 @@ class WatchCircle(Reference):
         out: dict[str, Any] = {"kind": self.kind, "radius": self.radius}
         if self.vane:
             out["heading"] = self.heading
+        if self.vane or self.heading_time_constant != 300.0:  # what was given comes back
             out["heading_time_constant"] = self.heading_time_constant
         if self.start_into_wind:
             out["start_into_wind"] = True
