@@ -46,6 +46,7 @@ from stratoship.guidance_filter import FilterLimits, fly
 __all__ = [
     "REFERENCES",
     "VANE_MIN_WIND",
+    "VANE_TIME_CONSTANT",
     "Circle",
     "FileTrajectory",
     "FixedTarget",
@@ -709,6 +710,8 @@ WatchHeading = Literal["fixed", "wind"]
 #: Below this filtered wind speed (m/s) a weathervaning heading is held where it is: the
 #: direction of a near calm is noise.
 VANE_MIN_WIND: Final = 0.5
+#: A weathervaning watch circle's default wind-filter time constant, s.
+VANE_TIME_CONSTANT: Final = 300.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -754,7 +757,7 @@ class WatchCircle(Reference):
     station: ClassVar[bool] = True
     radius: float
     heading: WatchHeading = "fixed"
-    heading_time_constant: float = 300.0
+    heading_time_constant: float = VANE_TIME_CONSTANT
     start_into_wind: bool = False
 
     def __post_init__(self) -> None:
@@ -791,7 +794,7 @@ class WatchCircle(Reference):
         out: dict[str, Any] = {"kind": self.kind, "radius": self.radius}
         if self.vane:
             out["heading"] = self.heading
-        if self.vane or self.heading_time_constant != 300.0:  # what was given comes back
+        if self.vane or self.heading_time_constant != VANE_TIME_CONSTANT:  # given: written
             out["heading_time_constant"] = self.heading_time_constant
         if self.start_into_wind:
             out["start_into_wind"] = True
